@@ -1,0 +1,30 @@
+# Two commands do all the set-up on a fresh machine with Python >= 3.11 and pip:
+#   make demo   create .venv, install isocert, run the main job on the bundled cell
+#   make test   create .venv, install isocert with dev tools, lint, type-check, test
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.isocert-installed
+
+.PHONY: demo test bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/isocert analyze cells/ur5_paper.yaml --out reports/ur5_paper
+
+test: $(STAMP)
+	$(BIN)/ruff check isocert tests benchmarks
+	$(BIN)/ruff format --check isocert tests benchmarks
+	$(BIN)/mypy isocert
+	$(BIN)/pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/covering.py
+	$(BIN)/python benchmarks/filter_step.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,28 @@
+"""The project's own errors: each says what is wrong, where, and how to fix it."""
+
+from __future__ import annotations
+
+
+class IsocertError(Exception):
+    """Base class of every error isocert raises on purpose (the CLI maps it to exit code 2)."""
+
+
+class CellError(IsocertError):
+    """A cell file (or a file it names) is malformed.
+
+    Attributes:
+        file: the file at fault.
+        key_path: where in it, as ``robot.control_points[0].frame`` ("" for the whole file).
+        expected: what was expected there, as a sentence fragment.
+    """
+
+    def __init__(self, file: str, key_path: str, expected: str) -> None:
+        self.file = file
+        self.key_path = key_path
+        self.expected = expected
+        where = f"{file}: {key_path}" if key_path else file
+        super().__init__(f"{where}: {expected}")
+
+
+class ModelError(IsocertError):
+    """A robot, region or safe-set model cannot be built from the given parameters."""
