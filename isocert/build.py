@@ -1,0 +1,174 @@
+"""From a validated cell file to the models the analysis runs on: robot, control points, limits.
+
+``load_cell(path)`` is the one entry point: it parses the file (``isocert.cell``), loads the
+URDF with Pinocchio, checks every name and list length against the robot, and computes the
+per-region PFL limits. Every problem is a :class:`CellError` naming the file and the key path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from isocert.cell import CellSpec, parse_cell, read_yaml
+from isocert.errors import CellError, ModelError
+from isocert.regions import (
+    ISO_ROBOT_MASS_SOURCE,
+    RegionLimits,
+    region_limits,
+    robot_effective_mass_iso,
+)
+from isocert.robot import RobotModel, resolve_urdf_path
+
+
+@dataclass(frozen=True)
+class ControlPoint:
+    """A robot point that may touch a person: a URDF frame with a sphere of radius r_e (m)."""
+
+    frame: str
+    frame_id: int
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class HumanRegion:
+    """One exposed body region of the cell: its PFL limits and its sphere radius r_h (m)."""
+
+    limits: RegionLimits
+    radius_m: float
+
+    @property
+    def id(self) -> str:
+        return self.limits.id
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A loaded cell: the spec as written plus the models built from it (SI units)."""
+
+    spec: CellSpec
+    path: Path
+    urdf_path: Path
+    robot: RobotModel
+    initial_q: NDArray[np.float64]  # (n,) rad
+    qdot_max: NDArray[np.float64]  # (n,) rad/s
+    qddot_max: NDArray[np.float64]  # (n,) rad/s^2
+    moving_mass_kg: float
+    robot_mass_kg: float  # m_r used for the ISO limits
+    robot_mass_source: str
+    control_points: tuple[ControlPoint, ...]
+    regions: tuple[HumanRegion, ...]
+
+    @property
+    def pair_names(self) -> tuple[str, ...]:
+        """Pairs as ``<frame>:<region id>``, control points outer, regions inner."""
+        return tuple(f"{c.frame}:{r.id}" for c in self.control_points for r in self.regions)
+
+
+def load_cell(path: Path | str) -> Cell:
+    """Read, validate and build a cell file. Raises CellError (file, key path, expectation)."""
+    path = Path(path)
+    file = str(path)
+    spec = parse_cell(read_yaml(path), file)
+    r = spec.robot
+    try:
+        urdf_path = resolve_urdf_path(r.urdf, path.parent)
+    except ModelError as exc:
+        raise CellError(file, "robot.urdf", str(exc)) from None
+    try:
+        robot = RobotModel.from_urdf(
+            urdf_path, joints=r.joints, locked=r.locked, base_position=r.base_position
+        )
+    except ModelError as exc:
+        key = "robot.joints" if r.joints is not None else "robot.urdf"
+        if "lock" in str(exc).lower():
+            key = "robot.locked"
+        raise CellError(file, key, str(exc)) from None
+    n = robot.n
+    initial_q = _per_joint(file, "robot.initial_q", r.initial_q, n, default=0.0)
+    if r.joint_velocity_limit is None:
+        qdot_max = np.asarray(robot.urdf_velocity_limit, dtype=float)
+        if not np.all(np.isfinite(qdot_max)) or np.any(qdot_max <= 0):
+            raise CellError(
+                file,
+                "robot.joint_velocity_limit",
+                "a value in rad/s: the URDF has no positive velocity limit for every joint",
+            )
+    else:
+        qdot_max = _per_joint(file, "robot.joint_velocity_limit", r.joint_velocity_limit, n)
+    qddot_max = _per_joint(file, "robot.joint_acceleration_limit", r.joint_acceleration_limit, n)
+    outside = (initial_q < robot.q_lower) | (initial_q > robot.q_upper)
+    if np.any(outside):
+        j = int(np.argmax(outside))
+        raise CellError(
+            file,
+            f"robot.initial_q[{j}]",
+            f"a position within the URDF limits [{robot.q_lower[j]:.4g}, {robot.q_upper[j]:.4g}]"
+            f" rad of joint {robot.joint_names[j]}, got {initial_q[j]:.4g}",
+        )
+    points = []
+    for i, cp in enumerate(r.control_points):
+        try:
+            points.append(ControlPoint(cp.frame, robot.frame_id(cp.frame), cp.radius))
+        except ModelError as exc:
+            raise CellError(file, f"robot.control_points[{i}].frame", str(exc)) from None
+    moving_mass = r.moving_mass if r.moving_mass is not None else robot.moving_mass_kg
+    if r.effective_mass is not None:
+        robot_mass, mass_source = r.effective_mass, "cell file (robot.effective_mass)"
+    else:
+        robot_mass = robot_effective_mass_iso(moving_mass, r.payload)
+        mass_source = ISO_ROBOT_MASS_SOURCE
+    regions = []
+    for i, hr in enumerate(spec.human.regions):
+        try:
+            limits = region_limits(
+                hr.id,
+                hr.region,
+                contact=hr.contact,
+                robot_mass_kg=robot_mass,
+                force_N=hr.limits.force,
+                stiffness_N_per_m=hr.limits.stiffness,
+                human_mass_kg=hr.limits.mass,
+                robot_mass_source=mass_source,
+            )
+        except ModelError as exc:
+            key = "region" if hr.region is not None and "region" in str(exc) else "limits"
+            raise CellError(file, f"human.regions[{i}].{key}", str(exc)) from None
+        regions.append(HumanRegion(limits, hr.radius))
+    return Cell(
+        spec=spec,
+        path=path,
+        urdf_path=urdf_path,
+        robot=robot,
+        initial_q=_frozen(initial_q),
+        qdot_max=_frozen(qdot_max),
+        qddot_max=_frozen(qddot_max),
+        moving_mass_kg=float(moving_mass),
+        robot_mass_kg=float(robot_mass),
+        robot_mass_source=mass_source,
+        control_points=tuple(points),
+        regions=tuple(regions),
+    )
+
+
+def _per_joint(
+    file: str, key: str, value: float | list[float] | None, n: int, default: float | None = None
+) -> NDArray[np.float64]:
+    if value is None:
+        if default is None:
+            raise CellError(file, key, f"a value (scalar or {n} values)")
+        return np.full(n, default)
+    if isinstance(value, list):
+        if len(value) != n:
+            raise CellError(file, key, f"{n} values, one per actuated joint, got {len(value)}")
+        return np.asarray(value, dtype=float)
+    return np.full(n, float(value))
+
+
+def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a

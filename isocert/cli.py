@@ -1,0 +1,246 @@
+"""The ``isocert`` command line: a thin typer layer over library functions.
+
+Commands parse options, call a library function that returns data, print it (rich tables for
+people, ``--json`` for machines) and set the exit code: 0 success / PASS, 1 a compliance check
+failed, 2 bad input or usage. Heavy modules (Pinocchio, PyBullet, matplotlib, cvxpy) are
+imported inside the commands so that ``isocert --help`` is instant.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from isocert import __version__
+from isocert.errors import IsocertError
+
+app = typer.Typer(
+    name="isocert",
+    help="ISO/TS 15066 certification and analysis for collaborative robot cells: PFL limits per "
+    "body region, the adaptive safe set of Ferraguti et al. and its ZCBF safety filter, "
+    "simulated against recorded or synthetic human motion, with reports for people and CI.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+err_console = Console(stderr=True)
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+
+T = TypeVar("T")
+
+CellArg = Annotated[
+    Path,
+    typer.Argument(help="Cell file (YAML). `isocert schema` prints its JSON Schema."),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+
+
+def _run(action: Callable[[], T]) -> T:
+    """Run a library call; turn the project's own errors into a message and exit code 2."""
+    try:
+        return action()
+    except IsocertError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(EXIT_USAGE) from None
+
+
+def _print_json(data: Any) -> None:
+    sys.stdout.write(json.dumps(data, indent=2, allow_nan=False) + "\n")
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        console.print(f"isocert {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version_callback, is_eager=True, help="Show version."),
+    ] = False,
+) -> None:
+    """ISO/TS 15066 certification and analysis for collaborative robot cells."""
+
+
+@app.command()
+def schema() -> None:
+    """Print the JSON Schema of the cell file (for editors and CI checks)."""
+    from isocert.cell import cell_json_schema
+
+    _print_json(cell_json_schema())
+
+
+@app.command()
+def regions(
+    cell: Annotated[
+        Path | None,
+        typer.Option("--cell", help="Show the limits of this cell's exposed regions."),
+    ] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """ISO/TS 15066 Annex A body regions, or the PFL limits (v_PFL, E_max) of a cell's regions."""
+    if cell is None:
+        from isocert.regions import region_table
+
+        rows = _run(region_table)
+        if as_json:
+            _print_json(rows)
+            return
+        _print_body_regions(rows)
+        return
+    from isocert.build import load_cell
+
+    loaded = _run(lambda: load_cell(cell))
+    limits = [r.limits.to_json() for r in loaded.regions]
+    if as_json:
+        _print_json(limits)
+        return
+    _print_cell_limits(limits, f"PFL limits of {cell} (m_r = {loaded.robot_mass_kg:.3f} kg)")
+
+
+@app.command()
+def validate(cell: CellArg) -> None:
+    """Check a cell file: schema, URDF, frames, joints, regions. Exit 0 if valid, 2 if not."""
+    from isocert.build import load_cell
+
+    loaded = _run(lambda: load_cell(cell))
+    console.print(
+        f"[green]valid:[/] {cell} — robot {loaded.urdf_path.name} with {loaded.robot.n} joints, "
+        f"{len(loaded.control_points)} control point(s), {len(loaded.regions)} region(s), "
+        f"{len(loaded.pair_names)} pair(s)"
+    )
+
+
+@app.command()
+def analyze(
+    cell: CellArg,
+    out: Annotated[
+        Path, typer.Option("--out", help="Output folder for analysis.json and the figures.")
+    ] = Path("reports"),
+    as_json: JsonOpt = False,
+) -> None:
+    """Limits, safe set and ellipse covering of every pair, with the paper's Figs. 1, 3 and 4."""
+    from isocert.analysis import analyze_cell, write_analysis
+    from isocert.build import load_cell
+
+    loaded = _run(lambda: load_cell(cell))
+    result = _run(lambda: analyze_cell(loaded))
+    written = _run(lambda: write_analysis(result, out))
+    if as_json:
+        _print_json(result.to_json())
+        return
+    _print_cell_limits(
+        [r.limits.to_json() for r in loaded.regions],
+        f"PFL limits of {cell} (m_r = {loaded.robot_mass_kg:.3f} kg, {loaded.robot_mass_source})",
+    )
+    _print_coverings(result.to_json())
+    console.print(f"wrote {len(written)} file(s) to {out}/ (analysis.json and figures)")
+
+
+def _print_body_regions(rows: Sequence[dict[str, Any]]) -> None:
+    table = Table(title="ISO/TS 15066:2016 Annex A body regions")
+    for col in (
+        "region",
+        "m_h [kg]",
+        "k [N/m]",
+        "F quasi-static [N]",
+        "F transient [N]",
+        "E_max transient [J]",
+        "E published [J]",
+        "sources",
+    ):
+        table.add_column(col, justify="left" if col in ("region", "sources") else "right")
+    for r in rows:
+        published = r.get("published_e_max_J")
+        table.add_row(
+            r["key"],
+            f"{r['human_mass_kg']:g}",
+            f"{r['stiffness_N_per_m']:.0f}",
+            f"{r['force_quasi_static_N']:g}",
+            f"{r['force_transient_N']:g}" if r["transient_permissible"] else "not permissible",
+            f"{r['e_max_J']:.3f}",
+            "—" if published is None else f"{published:g}",
+            str(r.get("provenance", "")),
+        )
+    console.print(table)
+
+
+def _print_cell_limits(limits: Sequence[dict[str, Any]], title: str) -> None:
+    table = Table(title=title)
+    for col in (
+        "id",
+        "contact",
+        "F_max [N]",
+        "k [N/m]",
+        "m_h [kg]",
+        "m_r [kg]",
+        "mu [kg]",
+        "v_PFL [m/s]",
+        "E_max [J]",
+    ):
+        table.add_column(col, justify="left" if col in ("id", "contact") else "right")
+    for r in limits:
+        table.add_row(
+            r["id"],
+            r["contact"],
+            f"{r['force_N']:g}",
+            f"{r['stiffness_N_per_m']:.0f}",
+            f"{r['human_mass_kg']:g}",
+            f"{r['robot_mass_kg']:.3f}",
+            f"{r['reduced_mass_kg']:.4f}",
+            f"{r['v_pfl_m_s']:.4f}",
+            f"{r['e_max_J']:.4f}",
+        )
+    console.print(table)
+
+
+def _print_coverings(analysis: dict[str, Any]) -> None:
+    pairs = analysis.get("pairs", [])
+    if not pairs:
+        return
+    table = Table(title="Safe set and ellipse covering per pair (at the initial configuration)")
+    for col in (
+        "pair",
+        "v_PFL [m/s]",
+        "v_max [m/s]",
+        "a_max [m/s²]",
+        "d_max [m]",
+        "ellipses",
+        "coverage",
+        "outside pts",
+    ):
+        table.add_column(col, justify="left" if col == "pair" else "right")
+    for p in pairs:
+        c = p["covering"]
+        ref = c["reference"]
+        table.add_row(
+            p["pair"],
+            f"{ref['v_pfl']:.4f}",
+            f"{ref['v_max']:.3f}",
+            f"{ref['a_max']:.2f}",
+            f"{ref['d_max']:.4f}",
+            str(len(c["ellipses"])),
+            f"{100 * c['coverage']:.2f} %",
+            str(c["outside_points"]),
+        )
+    console.print(table)
+
+
+def main() -> None:
+    """Console entry point."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,313 @@
+"""The ZCBF safety filter (paper eq. 30, math.md section 6): one step, from state to qddot.
+
+Each control step, for P pairs (control point x body region):
+
+1. geometry d, v, u_s (eqs. 7-9) and the bounds along u_s: v_max = |u_s^T J| . qdot_max (12),
+   a_max = u_s^T Jdot qdot + |u_s^T J| . qddot_avail (13); ``braking_accel = "paper"`` uses
+   qddot_avail = qddot_max as printed, ``"velocity_box"`` credits each joint only with the
+   acceleration the velocity box leaves it in the braking direction this step;
+2. the safe set of each pair and its covering, scaled from the cache (never re-fitted);
+3. one ZCBF row per active pair (d <= d_max), solved with the boxes as a QP;
+4. the fallback — maximum braking along u_s of the most critical pair within the boxes —
+   when an approaching pair is outside the covering, at contact (d <= 0) or with coincident
+   centres, and on the step after an infeasible one. An infeasible QP is re-solved relaxed
+   (penalised slack on the rows) and flagged.
+
+Outside the covering while separating (v >= 0, e.g. faster than v_up) is not a hazard: the
+row is dropped and the step is counted, not braked. The filter never raises inside the loop
+and never returns NaN: a failed solve falls back too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from isocert.covering import Covering, CoveringCache
+from isocert.qp import INACTIVE, QpBackend, QpProblem
+from isocert.robot import PointKinematics
+from isocert.safeset import Braking, Kind, SafeSetParams, make_safe_set
+from isocert.zcbf import PairGeometry, barrier_terms, cbf_rows, pair_geometry
+
+FloatArray = NDArray[np.float64]
+BrakingAccel = Literal["paper", "velocity_box"]
+
+
+@dataclass(frozen=True)
+class FilterSettings:
+    """Settings of the safety filter (SI units)."""
+
+    gamma: float = 15.0  # 1/s, alpha(h) = gamma h
+    dt: float = 0.002  # s, control period
+    lam: float = 1e-3  # regulariser weight on |qddot|^2
+    braking: Braking = "paper"
+    v_star: float = 0.0  # m/s
+    kind: Kind = "paper"
+    v_h_max: float = 1.6  # m/s, used by kind "extended"
+    v_up: float | None = None  # m/s, None = the safe set's default
+    d_max: float | None = None  # m, None = the safe set's default
+    ellipses: int = 100
+    braking_accel: BrakingAccel = "paper"
+    enabled: bool = True  # False: the nominal QP only (no rows, no fallback)
+
+
+@dataclass(frozen=True)
+class PairSpec:
+    """Static description of the P pairs: which point and region, radii, limits (all (P,))."""
+
+    point_index: NDArray[np.intp]  # index into the control points
+    region_index: NDArray[np.intp]  # index into the human regions
+    radius: FloatArray  # r_e + r_h [m]
+    v_pfl: FloatArray  # [m/s]
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """One filter step. Per-pair arrays are (P,); ``qddot`` is (n,) rad/s^2.
+
+    Flags: ``fallback`` (maximum braking was used, see ``fallback_pair``), ``infeasible``
+    (the hard QP had no solution), ``outside_covering`` (an active pair had h = 0),
+    ``status`` (the QP back end's status, or "skipped" on a fallback-only step).
+    """
+
+    qddot: FloatArray
+    d: FloatArray
+    v_rel: FloatArray
+    h: FloatArray
+    v_max: FloatArray
+    a_max: FloatArray
+    active: NDArray[np.bool_]
+    inside: NDArray[np.bool_]
+    slack: FloatArray
+    fallback: bool
+    fallback_pair: int
+    infeasible: bool
+    outside_covering: bool
+    a_max_clipped: bool
+    status: str
+
+
+class SafetyFilter:
+    """Stateful filter for one run (it remembers the previous step's infeasibility)."""
+
+    def __init__(
+        self,
+        pairs: PairSpec,
+        qdot_max: FloatArray,
+        qddot_max: FloatArray,
+        q_lower: FloatArray,
+        q_upper: FloatArray,
+        backend: QpBackend,
+        settings: FilterSettings,
+        cache: CoveringCache | None = None,
+    ) -> None:
+        self.pairs = pairs
+        self.qdot_max = np.asarray(qdot_max, dtype=float)
+        self.qddot_max = np.asarray(qddot_max, dtype=float)
+        self.q_lower = np.asarray(q_lower, dtype=float)
+        self.q_upper = np.asarray(q_upper, dtype=float)
+        self.backend = backend
+        self.settings = settings
+        self.cache = cache if cache is not None else CoveringCache(settings.ellipses)
+        self._previous_infeasible = False
+        self.coverings: list[Covering | None] = [None] * len(pairs.radius)
+
+    def boxes(self, q: FloatArray, qdot: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Merged bounds lb <= qddot <= ub [rad/s^2] (n,): acceleration box first, then the
+        velocity box for the next step, then braking room before the position limits.
+        A lower-priority bound never pushes past a higher-priority one, so lb <= ub."""
+        dt, amax = self.settings.dt, self.qddot_max
+        lb = np.clip((-self.qdot_max - qdot) / dt, -amax, amax)
+        ub = np.clip((self.qdot_max - qdot) / dt, -amax, amax)
+        # Speed that can still be braked to zero before the limit: sqrt(2 a (q_u - q)).
+        room_up = np.sqrt(2.0 * amax * np.maximum(self.q_upper - q, 0.0))
+        room_dn = np.sqrt(2.0 * amax * np.maximum(q - self.q_lower, 0.0))
+        ub = np.maximum(np.minimum(ub, (room_up - qdot) / dt), lb)
+        lb = np.minimum(np.maximum(lb, (-room_dn - qdot) / dt), ub)
+        return lb, ub
+
+    def step(
+        self,
+        kin: PointKinematics,
+        q: FloatArray,
+        qdot: FloatArray,
+        task_point: int,
+        xdd_des: FloatArray,
+        human_position: FloatArray,
+        human_velocity: FloatArray,
+        human_acceleration: FloatArray,
+    ) -> FilterResult:
+        """Filter the nominal Cartesian acceleration ``xdd_des`` (3,) m/s^2 of control point
+        ``task_point``. ``kin`` holds the control points' kinematics at (q, qdot); the human
+        arrays are (R, 3) per region (m, m/s, m/s^2) as the controller estimates them."""
+        s, pr = self.settings, self.pairs
+        lb, ub = self.boxes(q, qdot)
+        J_task = kin.jacobian[task_point]
+        problem_base = (J_task, xdd_des - kin.drift[task_point])
+        P = len(pr.radius)
+        if P == 0:
+            return self._solve_only(problem_base, lb, ub)
+
+        geo, uJ, u_drift, v_max, a_max = self.pair_bounds(
+            kin, qdot, human_position, human_velocity
+        )
+        u_a_h = np.einsum("pi,pi->p", geo.u_s, human_acceleration[pr.region_index])
+
+        D = np.empty((P, s.ellipses))
+        V, A, B = np.empty_like(D), np.empty_like(D), np.empty_like(D)
+        d_max = np.empty(P)
+        clipped = False
+        for p in range(P):
+            params = self.safe_set(p, float(v_max[p]), float(a_max[p]))
+            clipped |= params.a_max_clipped
+            cov = self.cache.scaled(params)
+            self.coverings[p] = cov
+            D[p], V[p], A[p], B[p] = cov.D, cov.V, cov.a, cov.b
+            d_max[p] = params.d_max
+        terms = barrier_terms(geo.d, geo.v, D, V, A, B)
+        rows = cbf_rows(geo, terms, uJ, u_drift, u_a_h, s.gamma)
+
+        active = geo.d <= d_max
+        hazard = active & ((geo.d <= 0.0) | geo.degenerate | (~terms.inside & (geo.v < 0.0)))
+        outside = bool(np.any(active & ~terms.inside))
+        if not s.enabled:  # monitor only: the nominal controller, with the pairs logged
+            hazard = np.zeros(P, dtype=bool)
+        use_row = active & terms.inside & ~hazard & s.enabled
+        lower = np.where(use_row, rows.lower, INACTIVE)
+        common = dict(
+            d=geo.d,
+            v_rel=geo.v,
+            h=terms.h,
+            v_max=v_max,
+            a_max=a_max,
+            active=active,
+            inside=terms.inside,
+            outside_covering=outside,
+            a_max_clipped=clipped,
+        )
+
+        if hazard.any() or self._previous_infeasible:
+            # Most critical: a hazardous pair first, else the smallest barrier among active.
+            score = np.where(hazard, geo.d - 1e9, np.where(active, terms.h, np.inf))
+            worst = int(np.argmin(score))
+            self._previous_infeasible = False
+            qddot = np.where(uJ[worst] > 0.0, ub, lb)
+            return FilterResult(
+                qddot=qddot,
+                slack=np.zeros(P),
+                fallback=True,
+                fallback_pair=worst,
+                infeasible=False,
+                status="skipped",
+                **common,  # type: ignore[arg-type]
+            )
+
+        problem = QpProblem(J_task, problem_base[1], s.lam, rows.phi, lower, lb, ub)
+        sol = self.backend.solve(problem)
+        infeasible = sol.status != "optimal"
+        slack = sol.slack
+        qddot = sol.x
+        if infeasible:
+            relaxed = self.backend.solve(problem, relaxed=True)
+            self._previous_infeasible = True
+            if relaxed.status == "optimal":
+                qddot, slack = relaxed.x, relaxed.slack
+            else:
+                worst = int(np.argmin(np.where(active, terms.h, np.inf)))
+                qddot = np.where(uJ[worst] > 0.0, ub, lb)
+                return FilterResult(
+                    qddot=qddot,
+                    slack=np.zeros(P),
+                    fallback=True,
+                    fallback_pair=worst,
+                    infeasible=True,
+                    status=f"{sol.status}/relaxed {relaxed.status}",
+                    **common,  # type: ignore[arg-type]
+                )
+        return FilterResult(
+            qddot=np.clip(qddot, lb, ub),
+            slack=slack,
+            fallback=False,
+            fallback_pair=-1,
+            infeasible=infeasible,
+            status=sol.status if not infeasible else f"{sol.status}/relaxed",
+            **common,  # type: ignore[arg-type]
+        )
+
+    def pair_bounds(
+        self,
+        kin: PointKinematics,
+        qdot: FloatArray,
+        human_position: FloatArray,
+        human_velocity: FloatArray,
+    ) -> tuple[PairGeometry, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Geometry and the bounds along u_s of every pair (eqs. 7-13).
+
+        Returns (geometry, u_s^T J (P, n), u_s . Jdot qdot (P,) m/s^2, v_max (P,) m/s,
+        a_max (P,) m/s^2). Used for control (estimated human) and for checks (true human).
+        """
+        pr = self.pairs
+        ci, ri = pr.point_index, pr.region_index
+        geo = pair_geometry(
+            kin.position[ci], kin.velocity[ci], human_position[ri], human_velocity[ri], pr.radius
+        )
+        uJ = np.einsum("pi,pij->pj", geo.u_s, kin.jacobian[ci])  # (P, n)
+        u_drift = np.einsum("pi,pi->p", geo.u_s, kin.drift[ci])
+        abs_uJ = np.abs(uJ)
+        v_max = abs_uJ @ self.qdot_max
+        a_max = u_drift + np.einsum("pj,pj->p", abs_uJ, self._braking_room(uJ, qdot))
+        return geo, uJ, u_drift, v_max, a_max
+
+    def safe_set(self, pair: int, v_max: float, a_max: float) -> SafeSetParams:
+        """The safe set of one pair for the given bounds, with the run's settings."""
+        s = self.settings
+        return make_safe_set(
+            float(self.pairs.v_pfl[pair]),
+            v_max,
+            a_max,
+            braking=s.braking,
+            v_star=s.v_star,
+            kind=s.kind,
+            v_h_max=s.v_h_max,
+            v_up=s.v_up,
+            d_max=s.d_max,
+        )
+
+    def _braking_room(self, uJ: FloatArray, qdot: FloatArray) -> FloatArray:
+        """Per-pair, per-joint acceleration credited to braking along +u_s [rad/s^2] (P, n)."""
+        if self.settings.braking_accel == "paper":
+            return np.broadcast_to(self.qddot_max, uJ.shape)
+        # Braking along +u_s drives joint j in the direction sign((u_s^T J)_j); a joint near its
+        # velocity limit in that direction has only the room the velocity box leaves it.
+        direction = np.sign(uJ)
+        room = (self.qdot_max - direction * qdot) / self.settings.dt
+        return np.clip(room, 0.0, self.qddot_max)
+
+    def _solve_only(
+        self, base: tuple[FloatArray, FloatArray], lb: FloatArray, ub: FloatArray
+    ) -> FilterResult:
+        n = lb.shape[0]
+        problem = QpProblem(base[0], base[1], self.settings.lam, np.zeros((0, n)), np.zeros(0), lb, ub)
+        sol = self.backend.solve(problem)
+        qddot = np.clip(sol.x, lb, ub) if sol.status == "optimal" else np.clip(np.zeros(n), lb, ub)
+        zeros = np.zeros(0)
+        return FilterResult(
+            qddot=qddot,
+            d=zeros,
+            v_rel=zeros,
+            h=zeros,
+            v_max=zeros,
+            a_max=zeros,
+            active=np.zeros(0, dtype=bool),
+            inside=np.zeros(0, dtype=bool),
+            slack=zeros,
+            fallback=False,
+            fallback_pair=-1,
+            infeasible=sol.status != "optimal",
+            outside_covering=False,
+            a_max_clipped=False,
+            status=sol.status,
+        )

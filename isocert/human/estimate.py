@@ -1,0 +1,277 @@
+"""What the controller sees: camera tracking with noise and a constant-acceleration Kalman filter.
+
+Camera frames are taken at ``rate_hz`` on the control grid (each frame on the nearest
+control step, so the frame times jitter by at most dt/2) and carry white Gaussian noise
+of ``noise_std_m`` per axis; a frame captured at step j reaches the controller
+``latency_s`` later (rounded to whole control steps).
+
+The filter has the state [p, v, a] per point and axis, driven by continuous white jerk of
+spectral density q = jerk_std^2 (m^2/s^5):
+
+    F(tau) = [[1, tau, tau^2/2], [0, 1, tau], [0, 0, 1]]
+    Q(tau) = q [[tau^5/20, tau^4/8, tau^3/6], [tau^4/8, tau^3/3, tau^2/2], [tau^3/6, tau^2/2, tau]]
+    H = [1, 0, 0],  R = noise_std_m^2.
+
+It predicts from frame to frame and updates at each valid frame (frames of points inside
+flagged gaps are skipped: predict only). Between frames, and by the latency after a frame,
+the estimate at a control step is the last posterior predicted forward with F, which is
+exactly what predicting every control step would give. All P * 3 coordinates are filtered
+at once as columns (the loop runs over camera frames, not control steps).
+
+Predicting a constant acceleration through a gap of seconds would throw the estimate
+metres away, so prediction without a valid frame stops after ``max_coast_s``: the
+position is then held at rest and ``HumanEstimate.valid`` is False until the point is
+seen again. By default the filter starts warm (as if tracking had run before t = 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from isocert.errors import ModelError
+from isocert.human.motion import BoolArray, FloatArray, HumanEstimate, HumanSamples, frozen
+
+IntArray = NDArray[np.int64]
+
+DEFAULT_JERK_STD = 20.0
+"""sqrt of the white-jerk spectral density, m/s^2.5. Tuned at 60 Hz, 5 mm noise (3-D
+velocity RMS error, m/s, for jerk_std 5 / 10 / 20 / 30): random reaching at 2 m/s,
+10 m/s^2: 0.30 / 0.25 / 0.27 / 0.31; at 20 m/s^2: 0.48 / 0.38 / 0.34 / 0.35; the recorded
+Handover and Lifting hands: 0.13 / 0.17 / 0.24 / 0.30; frame differences: 0.73. The
+smoother settings lag on fast reaches (99th percentile error 1.4 m/s at 5, 0.8 at 20),
+which matters more near a person than the noise on slow motion."""
+DEFAULT_MAX_COAST_S = 0.25
+"""Longest prediction without a valid frame, s; then the estimate is held (see below)."""
+INITIAL_SPEED_STD = 2.0
+"""Prior std of the velocity at the first frame, m/s (the ISO 13855 reaching speed)."""
+INITIAL_ACCELERATION_STD = 10.0
+"""Prior std of the acceleration at the first frame, m/s^2."""
+
+
+@dataclass(frozen=True)
+class CameraTrack:
+    """Camera measurements of the true motion.
+
+    Attributes:
+        step: (M,) control step at which each frame is captured.
+        t: (M,) capture times, s.
+        position: (M, P, 3) measured positions, m (truth + noise).
+        valid: (M, P) False where the truth is inside a flagged gap (frame to be skipped).
+        latency_steps: control steps between capture and use.
+        rate_hz, noise_std_m, latency_s, seed: the settings, for the record
+            (``latency_s`` as applied: a whole number of control steps).
+    """
+
+    step: IntArray
+    t: FloatArray
+    position: FloatArray
+    valid: BoolArray
+    latency_steps: int
+    rate_hz: float
+    noise_std_m: float
+    latency_s: float
+    seed: int
+
+
+def track(
+    samples: HumanSamples,
+    *,
+    rate_hz: float = 60.0,
+    noise_std_m: float = 0.005,
+    latency_s: float = 0.0,
+    seed: int = 0,
+) -> CameraTrack:
+    """Camera frames of ``samples`` at ``rate_hz`` (<= the control rate), noise seeded."""
+    dt = samples.dt
+    T = len(samples.t)
+    if T < 2:
+        raise ModelError(f"tracking needs at least 2 control steps, got {T}")
+    if not (np.isfinite(rate_hz) and 0.0 < rate_hz <= 1.0 / dt + 1e-9):
+        raise ModelError(
+            f"camera rate must be in (0, {1.0 / dt:g}] Hz (the control rate), got {rate_hz!r}"
+        )
+    if not (np.isfinite(noise_std_m) and noise_std_m >= 0.0):
+        raise ModelError(f"noise_std_m must be a non-negative length in m, got {noise_std_m!r}")
+    if not (np.isfinite(latency_s) and latency_s >= 0.0):
+        raise ModelError(f"latency_s must be a non-negative time in s, got {latency_s!r}")
+    n_frames = int(np.ceil(T * dt * rate_hz)) + 1
+    step = np.rint(np.arange(n_frames) / (rate_hz * dt)).astype(np.int64)
+    step = step[step < T]
+    rng = np.random.default_rng(seed)
+    noise = rng.normal(0.0, noise_std_m, size=(len(step), len(samples.names), 3))
+    latency_steps = round(latency_s / dt)
+    return CameraTrack(
+        step=frozen(step, np.int64),
+        t=frozen(samples.t[step]),
+        position=frozen(samples.position[step] + noise),
+        valid=frozen(samples.valid[step], bool),
+        latency_steps=latency_steps,
+        rate_hz=float(rate_hz),
+        noise_std_m=float(noise_std_m),
+        latency_s=latency_steps * dt,
+        seed=seed,
+    )
+
+
+def transition(tau: float) -> FloatArray:
+    """F(tau), (3, 3), of the constant-acceleration model."""
+    return np.array([[1.0, tau, 0.5 * tau * tau], [0.0, 1.0, tau], [0.0, 0.0, 1.0]])
+
+
+def process_noise(tau: float, jerk_std: float) -> FloatArray:
+    """Q(tau), (3, 3), of continuous white jerk with density jerk_std^2 over tau seconds."""
+    t2, t3 = tau * tau, tau**3
+    return jerk_std**2 * np.array(
+        [
+            [t3 * t2 / 20.0, t2 * t2 / 8.0, t3 / 6.0],
+            [t2 * t2 / 8.0, t3 / 3.0, t2 / 2.0],
+            [t3 / 6.0, t2 / 2.0, tau],
+        ]
+    )
+
+
+def steady_state_covariance(period_s: float, jerk_std: float, noise_std_m: float) -> FloatArray:
+    """Prior covariance (3, 3) just before an update, once the filter has settled."""
+    F, Q = transition(period_s), process_noise(period_s, jerk_std)
+    r = max(noise_std_m**2, 1e-18)
+    prior = Q.copy()
+    for _ in range(2000):
+        gain = prior[:, 0] / (prior[0, 0] + r)
+        posterior = prior - np.outer(gain, prior[0, :])
+        updated = F @ posterior @ F.T + Q
+        if np.allclose(updated, prior, rtol=1e-12, atol=0.0):
+            return updated
+        prior = updated
+    raise ModelError(
+        f"the Kalman covariance did not settle for a {period_s:g} s frame period, jerk std "
+        f"{jerk_std:g}, noise {noise_std_m:g} m; check that these are in SI units"
+    )
+
+
+def _coast(
+    state: FloatArray, since: FloatArray, tau: FloatArray, max_coast_s: float
+) -> tuple[FloatArray, BoolArray]:
+    """Predict ``state`` (..., 3) by ``tau`` (...), but never beyond ``max_coast_s`` after
+    the last valid update (``since`` s ago): past that the position is held, at rest."""
+    tc = np.clip(max_coast_s - since, 0.0, tau)
+    p = state[..., 0] + state[..., 1] * tc + 0.5 * state[..., 2] * tc * tc
+    v = state[..., 1] + state[..., 2] * tc
+    a = state[..., 2].copy()
+    lost = since + tau > max_coast_s
+    v[lost] = 0.0
+    a[lost] = 0.0
+    return np.stack([p, v, a], axis=-1), lost
+
+
+def kalman_filter(
+    samples: HumanSamples,
+    camera: CameraTrack,
+    *,
+    jerk_std: float = DEFAULT_JERK_STD,
+    max_coast_s: float = DEFAULT_MAX_COAST_S,
+    warm_start: bool = True,
+) -> HumanEstimate:
+    """Constant-acceleration Kalman estimate at every control step of ``samples``.
+
+    Args:
+        jerk_std: sqrt of the white-jerk spectral density, m/s^2.5.
+        max_coast_s: longest prediction without a valid frame, s (counted from the last
+            valid frame's capture, so it must exceed latency + one frame period); after
+            it the estimate holds its position at rest and is marked invalid.
+        warm_start: start as if the camera had tracked the person long before t = 0: the
+            state is the truth at t = 0 plus an error drawn (seed ``camera.seed + 1``) from
+            the settled covariance. False: start from the first frame at rest, with prior
+            std 1 m, INITIAL_SPEED_STD and INITIAL_ACCELERATION_STD.
+    """
+    if not (np.isfinite(jerk_std) and jerk_std > 0.0):
+        raise ModelError(f"jerk_std must be positive (m/s^2.5), got {jerk_std!r}")
+    dt, T, P = samples.dt, len(samples.t), len(samples.names)
+    period = 1.0 / camera.rate_hz
+    if not (np.isfinite(max_coast_s) and max_coast_s >= camera.latency_s + 1.5 * period):
+        raise ModelError(
+            f"max_coast_s = {max_coast_s!r} s must be at least latency + 1.5 frame periods "
+            f"= {camera.latency_s + 1.5 * period:.4f} s, or every normal prediction would be cut"
+        )
+    C, M = 3 * P, len(camera.step)
+    z = camera.position.reshape(M, C)
+    use = np.repeat(camera.valid, 3, axis=1)  # (M, C)
+    r = camera.noise_std_m**2
+    if warm_start:
+        settled = steady_state_covariance(period, jerk_std, camera.noise_std_m)
+        truth = np.stack(
+            [samples.position[0], samples.velocity[0], samples.acceleration[0]], axis=-1
+        )
+        rng = np.random.default_rng(camera.seed + 1)
+        x = truth.reshape(C, 3) + rng.standard_normal((C, 3)) @ np.linalg.cholesky(settled).T
+        cov = np.broadcast_to(settled, (C, 3, 3)).copy()
+    else:
+        x = np.zeros((C, 3))
+        x[:, 0] = z[0]
+        cov = np.broadcast_to(
+            np.diag([1.0, INITIAL_SPEED_STD**2, INITIAL_ACCELERATION_STD**2]), (C, 3, 3)
+        ).copy()
+    # event 0 is the prior at step 0; event m + 1 the posterior after frame m
+    event_step = np.concatenate([[0], camera.step])
+    states = np.empty((M + 1, C, 3))
+    unseen = np.zeros((M + 1, C))  # s since the last valid update, at each event
+    states[0] = x
+    models: dict[int, tuple[FloatArray, FloatArray]] = {}
+    for e in range(1, M + 1):
+        n = int(event_step[e] - event_step[e - 1])
+        if n not in models:
+            models[n] = (transition(n * dt), process_noise(n * dt, jerk_std))
+        F, Q = models[n]
+        x, _ = _coast(x, unseen[e - 1], np.full(C, n * dt), max_coast_s)
+        cov = F @ cov @ F.T + Q
+        s = np.maximum(cov[:, 0, 0] + r, 1e-18)  # > 0 as Q[0, 0] > 0; guards r = 0
+        gain = np.where(
+            use[e - 1][:, None], cov[:, :, 0] / s[:, None], 0.0
+        )  # skipped: predict only
+        x = x + gain * (z[e - 1] - x[:, 0])[:, None]
+        cov = cov - gain[:, :, None] * cov[:, None, 0, :]
+        cov = 0.5 * (cov + cov.transpose(0, 2, 1))
+        states[e] = x
+        unseen[e] = np.where(use[e - 1], 0.0, unseen[e - 1] + n * dt)
+    k = np.arange(T)
+    arrived = np.searchsorted(camera.step + camera.latency_steps, k, side="right")  # event index
+    tau = ((k - event_step[arrived]) * dt)[:, None] * np.ones((1, C))
+    out, lost = _coast(states[arrived], unseen[arrived], tau, max_coast_s)
+    text = (
+        f"camera {camera.rate_hz:g} Hz, noise {camera.noise_std_m * 1000:g} mm, latency "
+        f"{camera.latency_s * 1000:g} ms, seed {camera.seed}; constant-acceleration Kalman filter, "
+        f"jerk std {jerk_std:g} m/s^2.5, coasting <= {max_coast_s:g} s, "
+        f"{'warm' if warm_start else 'cold'} start"
+    )
+    return HumanEstimate(
+        t=samples.t,
+        names=samples.names,
+        position=out[:, :, 0].reshape(T, P, 3),
+        velocity=out[:, :, 1].reshape(T, P, 3),
+        acceleration=out[:, :, 2].reshape(T, P, 3),
+        valid=np.logical_not(lost.reshape(T, P, 3).any(axis=2)),
+        description=text,
+    )
+
+
+def estimate(
+    samples: HumanSamples,
+    *,
+    rate_hz: float = 60.0,
+    noise_std_m: float = 0.005,
+    latency_s: float = 0.0,
+    jerk_std: float = DEFAULT_JERK_STD,
+    max_coast_s: float = DEFAULT_MAX_COAST_S,
+    warm_start: bool = True,
+    seed: int = 0,
+) -> HumanEstimate:
+    """Track ``samples`` with a camera (see :func:`track`) and Kalman-filter the frames
+    (see :func:`kalman_filter`)."""
+    camera = track(
+        samples, rate_hz=rate_hz, noise_std_m=noise_std_m, latency_s=latency_s, seed=seed
+    )
+    return kalman_filter(
+        samples, camera, jerk_std=jerk_std, max_coast_s=max_coast_s, warm_start=warm_start
+    )

@@ -1,0 +1,675 @@
+"""Recorded human motion: readers (Vicon CSV, generic CSV, BVH) and playback in the cell.
+
+Readers return a :class:`RecordedTake`: per-segment positions in m on the take's frame
+times, with NaN where the tracker lost the segment (never zero). :func:`map_segments`
+picks the segments that stand for the cell's body regions and turns the take into a
+:class:`RecordedMotion` source:
+
+1. gaps (runs of missing frames) are filled by shape-preserving cubic (PCHIP) or linear
+   interpolation between the tracked frames around them (held at the first / last tracked
+   position at the take's ends); gaps longer than ``max_gap_s`` are filled the same way
+   but flagged: ``valid`` is False there;
+2. each coordinate is fitted with a cubic smoothing spline (``scipy.interpolate.
+   make_smoothing_spline``) with ``lam = 1 / (h (2 pi f_c)^4)``, h the frame period: a
+   zero-phase low-pass of gain ``1 / (1 + (f / f_c)^4)`` (0.5 at the cutoff f_c);
+3. the spline and its first two derivatives are evaluated at the control times mapped to
+   take time by the :class:`~isocert.human.motion.Placement`, so position, velocity and
+   acceleration are consistent (velocity is the exact derivative of position);
+4. beyond the take's end the last position is held (velocity and acceleration 0), or the
+   take loops (a position jump at the seam, reported in the description).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from pathlib import Path
+from types import MappingProxyType
+from typing import Literal
+
+import numpy as np
+from scipy.interpolate import BSpline, PchipInterpolator, make_smoothing_spline
+from scipy.spatial.transform import Rotation
+
+from isocert.errors import CellError, ModelError
+from isocert.human.motion import (
+    BoolArray,
+    FloatArray,
+    GapReport,
+    MotionArrays,
+    Placement,
+    flagged_intervals,
+    frozen,
+)
+
+Unit = Literal["m", "cm", "mm"]
+UNIT_TO_M: Mapping[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+DEFAULT_SMOOTHING_HZ = 8.0
+"""Cutoff of the smoothing spline, Hz: gain 0.98 at 3 Hz, 0.5 at 8 Hz. Voluntary arm
+motion lies below it (6 Hz is the usual cutoff for marker data, Winter, Biomechanics and
+Motor Control of Human Movement); raise it for impacts."""
+MIN_FRAMES = 5
+
+
+@dataclass(frozen=True)
+class RecordedTake:
+    """A recording as read from its file.
+
+    Attributes:
+        rate_hz: frame rate, Hz.
+        t: (F,) frame times, s, strictly increasing (the first frame at t[0]).
+        segments: segment name -> (F, 3) positions, m, in the recording's frame; NaN
+            where the segment was not tracked.
+        source: the file and what was read from it.
+    """
+
+    rate_hz: float
+    t: FloatArray
+    segments: Mapping[str, FloatArray]
+    source: str
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t, dtype=np.float64)
+        if t.ndim != 1 or len(t) == 0 or np.any(np.diff(t) <= 0.0) or not np.all(np.isfinite(t)):
+            raise ModelError(f"{self.source}: frame times must be finite and strictly increasing")
+        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0.0):
+            raise ModelError(f"{self.source}: frame rate must be positive, got {self.rate_hz} Hz")
+        segments = {}
+        for name, pos in self.segments.items():
+            arr = np.asarray(pos, dtype=np.float64)
+            if arr.shape != (len(t), 3):
+                raise ModelError(
+                    f"{self.source}: segment {name!r} has shape {arr.shape}, expected {(len(t), 3)}"
+                )
+            arr = arr.copy()
+            arr[np.isnan(arr).any(axis=1)] = np.nan  # a partly tracked frame is not tracked
+            if np.isinf(arr).any():
+                raise ModelError(f"{self.source}: segment {name!r} has infinite positions")
+            segments[name] = frozen(arr)
+        object.__setattr__(self, "t", frozen(t))
+        object.__setattr__(self, "segments", MappingProxyType(segments))
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to the last frame, s."""
+        return float(self.t[-1] - self.t[0])
+
+    def missing_frames(self, segment: str) -> int:
+        """Number of frames in which ``segment`` was not tracked."""
+        return int(np.isnan(self.segments[segment][:, 0]).sum())
+
+
+# ----------------------------------------------------------------------------- readers
+
+
+def _read_text(path: Path, what: str) -> str:
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CellError(str(path), "", f"a readable {what} file ({exc})") from None
+
+
+def _to_float(
+    cells: list[list[str]], path: Path, lines: list[int], labels: list[str]
+) -> FloatArray:
+    """Strings (F, C) -> floats; empty cells -> NaN; anything else unparsable -> CellError."""
+    out = np.full((len(cells), len(labels)), np.nan)
+    for r, row in enumerate(cells):
+        for c, cell in enumerate(row):
+            text = cell.strip()
+            if text == "":
+                continue
+            try:
+                out[r, c] = float(text)
+            except ValueError:
+                raise CellError(
+                    str(path),
+                    f"line {lines[r]}, column {labels[c]}",
+                    f"a number or an empty cell, got {text!r}",
+                ) from None
+    return out
+
+
+def read_vicon_csv(path: str | Path) -> RecordedTake:
+    """Read a Vicon Nexus "Global Angle" CSV export (positions only; rotations ignored).
+
+    Layout: line 1 ``Objects`` (a UTF-8 byte-order mark is allowed), line 2 the frame
+    rate, line 3 segment names every six columns (``Global Angle right_hand:right_hand``
+    -> ``right_hand``), line 4 column names (``Frame, Sub Frame``, then ``RX..TZ``),
+    line 5 units (the TX/TY/TZ unit, m, cm or mm, is read from it), then one row per
+    frame. Empty cells are tracking gaps and become NaN. Frame times are
+    ``(frame - first frame) / rate``.
+    """
+    path = Path(path)
+    rows = list(csv.reader(io.StringIO(_read_text(path, "Vicon CSV"))))
+    if len(rows) < 6:
+        raise CellError(
+            str(path), "", f"5 header lines and at least one frame, got {len(rows)} lines"
+        )
+    if not rows[0] or rows[0][0].strip() != "Objects":
+        raise CellError(
+            str(path), "line 1", f"'Objects' (a Vicon Global Angle export), got {rows[0][:1]}"
+        )
+    try:
+        rate = float(rows[1][0])
+    except (IndexError, ValueError):
+        raise CellError(str(path), "line 2", f"the frame rate in Hz, got {rows[1][:1]}") from None
+    if not (np.isfinite(rate) and rate > 0.0):
+        raise CellError(str(path), "line 2", f"a positive frame rate in Hz, got {rate}")
+    header, columns, units = rows[2], rows[3], rows[4]
+    if columns[:2] != ["Frame", "Sub Frame"]:
+        raise CellError(
+            str(path), "line 4", f"columns starting 'Frame, Sub Frame', got {columns[:2]}"
+        )
+    width = len(columns)
+    names: list[str] = []
+    xyz: list[int] = []
+    factors: list[float] = []
+    for start in range(2, width, 6):
+        label = header[start].strip() if start < len(header) else ""
+        if not label:
+            raise CellError(
+                str(path),
+                f"line 3, column {start + 1}",
+                "a segment name every six columns from column 3",
+            )
+        name = label.removeprefix("Global Angle ").split(":")[-1].strip()
+        block = [c.strip() for c in columns[start : start + 6]]
+        for axis in ("TX", "TY", "TZ"):
+            if axis not in block:
+                raise CellError(
+                    str(path), f"line 4, segment {name}", f"a {axis} column among {block}"
+                )
+            col = start + block.index(axis)
+            unit = units[col].strip() if col < len(units) else ""
+            if unit not in UNIT_TO_M:
+                raise CellError(
+                    str(path),
+                    f"line 5, column {col + 1} ({name} {axis})",
+                    f"a length unit m, cm or mm, got {unit!r}",
+                )
+            xyz.append(col)
+            factors.append(UNIT_TO_M[unit])
+        if name in names:
+            raise CellError(str(path), "line 3", f"unique segment names; {name!r} appears twice")
+        names.append(name)
+    body = [(i + 6, r) for i, r in enumerate(rows[5:]) if any(c.strip() for c in r)]
+    for line, r in body:
+        if any(c.strip() for c in r[width:]):
+            raise CellError(
+                str(path), f"line {line}", f"at most {width} columns (as on line 4), got {len(r)}"
+            )
+    padded = [(line, r + [""] * (width - len(r))) for line, r in body]
+    frame_cells = [[r[0]] for _, r in padded]
+    lines = [line for line, _ in padded]
+    frames = _to_float(frame_cells, path, lines, ["Frame"])[:, 0]
+    if np.isnan(frames).any() or np.any(np.diff(frames) <= 0) or np.any(frames % 1.0 != 0.0):
+        raise CellError(
+            str(path), "column Frame", "strictly increasing whole frame numbers in every data row"
+        )
+    labels = [f"{n} {a}" for n in names for a in ("TX", "TY", "TZ")]
+    rows_read = _to_float([[r[c] for c in xyz] for _, r in padded], path, lines, labels)
+    # frame numbers missing from the file are gaps too
+    index = (frames - frames[0]).astype(np.int64)
+    values = np.full((int(index[-1]) + 1, len(labels)), np.nan)
+    values[index] = rows_read * np.array(factors)
+    segments = {n: values[:, 3 * k : 3 * k + 3] for k, n in enumerate(names)}
+    t = np.arange(len(values), dtype=np.float64) / rate
+    return RecordedTake(rate, t, segments, f"{path} (Vicon CSV, {len(t)} frames at {rate:g} Hz)")
+
+
+def read_generic_csv(
+    path: str | Path,
+    *,
+    columns: Mapping[str, tuple[str, str, str]],
+    time_column: str | None = None,
+    rate_hz: float | None = None,
+    unit: Unit = "m",
+    delimiter: str = ",",
+) -> RecordedTake:
+    """Read positions from a CSV with one header line and one row per frame.
+
+    ``columns`` maps each point name to its (x, y, z) column names; ``unit`` is their
+    length unit. Give either ``time_column`` (seconds) or ``rate_hz`` (frames equally
+    spaced from t = 0). Empty cells (and ``nan``) are tracking gaps.
+    """
+    path = Path(path)
+    if (time_column is None) == (rate_hz is None):
+        raise ModelError("read_generic_csv needs exactly one of time_column (s) or rate_hz (Hz)")
+    if unit not in UNIT_TO_M:
+        raise ModelError(f"unit must be one of {sorted(UNIT_TO_M)}, got {unit!r}")
+    if not columns:
+        raise ModelError("read_generic_csv needs at least one point in columns = {name: (x, y, z)}")
+    rows = list(csv.reader(io.StringIO(_read_text(path, "CSV")), delimiter=delimiter))
+    if len(rows) < 2:
+        raise CellError(str(path), "", "a header line and at least one data row")
+    header = [h.strip() for h in rows[0]]
+    wanted = [c for cols in columns.values() for c in cols] + ([time_column] if time_column else [])
+    missing = [c for c in wanted if c not in header]
+    if missing:
+        raise CellError(str(path), "line 1", f"columns {missing} (the header has {header})")
+    body = [
+        (n + 2, r + [""] * (len(header) - len(r)))
+        for n, r in enumerate(rows[1:])
+        if any(c.strip() for c in r)
+    ]
+    idx = [header.index(c) for c in wanted]
+    values = _to_float([[r[i] for i in idx] for _, r in body], path, [n for n, _ in body], wanted)
+    if time_column is not None:
+        t = values[:, -1]
+        if np.isnan(t).any() or np.any(np.diff(t) <= 0.0):
+            raise CellError(
+                str(path), f"column {time_column}", "strictly increasing times (s) in every row"
+            )
+        rate = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+        values = values[:, :-1]
+    else:
+        rate = float(rate_hz) if rate_hz is not None else 0.0
+        if not (np.isfinite(rate) and rate > 0.0):
+            raise ModelError(f"rate_hz must be a positive frame rate in Hz, got {rate_hz!r}")
+        t = np.arange(len(values)) / rate
+    values = values * UNIT_TO_M[unit]
+    segments = {n: values[:, 3 * k : 3 * k + 3] for k, n in enumerate(columns)}
+    return RecordedTake(rate, t, segments, f"{path} (CSV, {len(t)} frames, ~{rate:g} Hz, {unit})")
+
+
+@dataclass(frozen=True)
+class _BvhJoint:
+    name: str
+    parent: int  # index in the joint list, -1 for the root
+    offset: FloatArray  # (3,), file units
+    channels: tuple[str, ...]
+
+
+def _parse_hierarchy(tokens: list[tuple[str, int]], path: Path) -> tuple[list[_BvhJoint], int]:
+    """Joints in file order (parents first) and the index of the token after the hierarchy."""
+    joints: list[_BvhJoint] = []
+    pos = 0
+
+    def take(expected: str | None = None) -> tuple[str, int]:
+        nonlocal pos
+        if pos >= len(tokens):
+            raise CellError(
+                str(path), "HIERARCHY", f"{expected or 'more tokens'} before the end of the file"
+            )
+        tok, line = tokens[pos]
+        if expected is not None and tok != expected:
+            raise CellError(str(path), f"line {line}", f"{expected!r}, got {tok!r}")
+        pos += 1
+        return tok, line
+
+    def numbers(n: int) -> FloatArray:
+        vals = []
+        for _ in range(n):
+            tok, line = take()
+            try:
+                vals.append(float(tok))
+            except ValueError:
+                raise CellError(str(path), f"line {line}", f"a number, got {tok!r}") from None
+        return np.array(vals)
+
+    def joint(name: str, parent: int) -> None:
+        take("{")
+        take("OFFSET")
+        offset = numbers(3)
+        channels: tuple[str, ...] = ()
+        if tokens[pos][0] == "CHANNELS":
+            take("CHANNELS")
+            count_tok, line = take()
+            if not count_tok.isdigit():
+                raise CellError(str(path), f"line {line}", f"a channel count, got {count_tok!r}")
+            channels = tuple(take()[0] for _ in range(int(count_tok)))
+            bad = [c for c in channels if c not in _CHANNELS]
+            if bad:
+                raise CellError(
+                    str(path), f"line {line}", f"channels among {sorted(_CHANNELS)}, got {bad}"
+                )
+        index = len(joints)
+        joints.append(_BvhJoint(name, parent, offset, channels))
+        while True:
+            tok, line = take()
+            if tok == "}":
+                return
+            if tok == "JOINT":
+                joint(take()[0], index)
+            elif tok == "End":
+                take("Site")
+                take("{")
+                take("OFFSET")
+                end_offset = numbers(3)
+                take("}")
+                joints.append(_BvhJoint(f"{name}_end", index, end_offset, ()))
+            else:
+                raise CellError(str(path), f"line {line}", f"JOINT, End Site or '}}', got {tok!r}")
+
+    take("HIERARCHY")
+    take("ROOT")
+    joint(take()[0], -1)
+    if pos < len(tokens) and tokens[pos][0] == "ROOT":
+        raise CellError(
+            str(path),
+            f"line {tokens[pos][1]}",
+            "a single ROOT (several skeletons are not supported)",
+        )
+    return joints, pos
+
+
+_CHANNELS = {"Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"}
+
+
+def read_bvh(
+    path: str | Path,
+    *,
+    unit: Unit = "cm",
+    euler: Literal["intrinsic", "extrinsic"] = "intrinsic",
+    rotation_order: str | None = None,
+) -> RecordedTake:
+    """Read a BVH file and compute every joint's global position by forward kinematics.
+
+    Standard BVH (Biovision; Blender and most tools): a joint's rotation channels, in the
+    order listed (e.g. ``Zrotation Xrotation Yrotation``, degrees), compose intrinsically,
+    ``R = Rz @ Rx @ Ry``; the local translation is OFFSET (+ position channels); globally
+    ``R_j = R_parent @ R_local`` and ``p_j = p_parent + R_parent @ t_local``. End sites
+    become segments ``<joint>_end``.
+
+    Args:
+        unit: the file's length unit (BVH does not store one). Default ``"cm"``, the usual
+            BVH unit; the human-robot-animations files are in ``"mm"``.
+        euler: ``"extrinsic"`` reads the angles as rotations about fixed axes instead
+            (``R = Ry @ Rx @ Rz`` for ``Z X Y``), for writers that used SciPy's lower-case
+            ``as_euler``.
+        rotation_order: e.g. ``"ZXY"``: read every joint's angles in this axis order,
+            whatever its CHANNELS line says (for writers whose header disagrees with data).
+
+    The human-robot-animations BVH files (written by its ``viconCSV_to_bvh.py``) need
+    ``unit="mm", euler="extrinsic", rotation_order="ZXY"`` and are Y-up: their root line
+    declares ``Zrotation Yrotation Xrotation`` but holds z, x, y angles from
+    ``Rotation.as_euler('zxy')``. Read that way, the Handover take reproduces the Vicon
+    CSV within about 1-2 cm after ``Placement(rotation_rpy_deg=(90, 0, 0))``.
+    """
+    path = Path(path)
+    if unit not in UNIT_TO_M:
+        raise ModelError(f"unit must be one of {sorted(UNIT_TO_M)}, got {unit!r}")
+    if rotation_order is not None and sorted(rotation_order) != ["X", "Y", "Z"]:
+        raise ModelError(f"rotation_order must be a permutation of 'XYZ', got {rotation_order!r}")
+    text = _read_text(path, "BVH")
+    head, sep, motion = text.partition("MOTION")
+    if not sep:
+        raise CellError(str(path), "", "a MOTION section after the HIERARCHY")
+    tokens = [(tok, n + 1) for n, line in enumerate(head.splitlines()) for tok in line.split()]
+    joints, _ = _parse_hierarchy(tokens, path)
+    motion_lines = [ln.split() for ln in motion.splitlines() if ln.strip()]
+    header_line = head.count("\n") + 1
+    if (
+        len(motion_lines) < 2
+        or motion_lines[0][:1] != ["Frames:"]
+        or motion_lines[1][:2] != ["Frame", "Time:"]
+    ):
+        raise CellError(
+            str(path), f"line {header_line + 1}", "'Frames: N' and 'Frame Time: dt' after MOTION"
+        )
+    try:
+        n_frames = int(motion_lines[0][1])
+        frame_time = float(motion_lines[1][2])
+    except (IndexError, ValueError):
+        raise CellError(
+            str(path), f"line {header_line + 1}", "an integer frame count and a frame time in s"
+        ) from None
+    if not (n_frames > 0 and np.isfinite(frame_time) and frame_time > 0.0):
+        raise CellError(
+            str(path), "MOTION", f"a positive frame count and time, got {n_frames}, {frame_time} s"
+        )
+    n_channels = sum(len(j.channels) for j in joints)
+    rows = motion_lines[2:]
+    widths = sorted({len(r) for r in rows})
+    if len(rows) != n_frames or widths != [n_channels]:
+        raise CellError(
+            str(path),
+            "MOTION",
+            f"{n_frames} frame rows of {n_channels} values (the HIERARCHY declares "
+            f"{n_channels} channels), got {len(rows)} rows of {', '.join(map(str, widths))} values",
+        )
+    try:
+        data = np.array(rows, dtype=np.float64)
+    except ValueError:
+        raise CellError(str(path), "MOTION", "numbers only in the frame rows") from None
+    if not np.all(np.isfinite(data)):
+        raise CellError(str(path), "MOTION", "finite numbers only in the frame rows")
+    positions = _forward_kinematics(joints, data, euler, rotation_order)
+    factor = UNIT_TO_M[unit]
+    segments = {j.name: positions[k] * factor for k, j in enumerate(joints)}
+    t = np.arange(n_frames, dtype=np.float64) * frame_time
+    convention = f"{euler} Euler" + (f", angles read as {rotation_order}" if rotation_order else "")
+    return RecordedTake(
+        1.0 / frame_time,
+        t,
+        segments,
+        f"{path} (BVH, {n_frames} frames at {1 / frame_time:g} Hz, {unit}, {convention})",
+    )
+
+
+def _forward_kinematics(
+    joints: list[_BvhJoint], data: FloatArray, euler: str, rotation_order: str | None
+) -> list[FloatArray]:
+    """Global positions (F, 3) per joint, in file units."""
+    F = len(data)
+    rotations: list[Rotation] = []
+    positions: list[FloatArray] = []
+    column = 0
+    for joint in joints:
+        values = data[:, column : column + len(joint.channels)]
+        column += len(joint.channels)
+        translation = np.broadcast_to(joint.offset, (F, 3)).copy()
+        axes = ""
+        angle_cols = []
+        for k, ch in enumerate(joint.channels):
+            if ch.endswith("position"):
+                translation[:, "XYZ".index(ch[0])] += values[:, k]
+            else:
+                axes += ch[0]
+                angle_cols.append(k)
+        if axes:
+            order = rotation_order if rotation_order and len(axes) == 3 else axes
+            seq = order.upper() if euler == "intrinsic" else order.lower()
+            local = Rotation.from_euler(seq, values[:, angle_cols], degrees=True)
+        else:
+            local = Rotation.identity(F)
+        if joint.parent < 0:
+            rotations.append(local)
+            positions.append(translation)
+        else:
+            parent_rot = rotations[joint.parent]
+            rotations.append(parent_rot * local)
+            positions.append(positions[joint.parent] + parent_rot.apply(translation))
+    return positions
+
+
+# ----------------------------------------------------------------------------- playback
+
+
+@dataclass(frozen=True)
+class _Segment:
+    """One mapped segment, gap-filled; its flagged take-time intervals (open)."""
+
+    report: GapReport
+    flagged: tuple[tuple[float, float], ...]
+    filled: FloatArray  # (F, 3) m, take frame
+
+
+def _gap_fill(
+    t: FloatArray,
+    y: FloatArray,
+    rate: float,
+    max_gap_s: float,
+    method: str,
+    region: str,
+    segment: str,
+) -> _Segment:
+    missing = np.isnan(y[:, 0])
+    ok = np.flatnonzero(~missing)
+    if len(ok) == 0:
+        raise ModelError(
+            f"segment {segment!r} (for region {region!r}) is never tracked in the take"
+        )
+    filled = y.copy()
+    first, last = ok[0], ok[-1]
+    filled[:first] = y[first]
+    filled[last + 1 :] = y[last]
+    interior = np.flatnonzero(missing[first : last + 1]) + first
+    if len(interior):
+        if method == "pchip":
+            filled[interior] = PchipInterpolator(t[ok], y[ok], axis=0)(t[interior])
+        else:
+            filled[interior] = np.column_stack(
+                [np.interp(t[interior], t[ok], y[ok, i]) for i in range(3)]
+            )
+    edges = np.diff(missing.astype(np.int8), prepend=0, append=0)
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    lengths = ends - starts + 1
+    long_gap = lengths / rate > max_gap_s
+    flagged = tuple(
+        (float(t[a - 1]) if a > 0 else -np.inf, float(t[b + 1]) if b + 1 < len(t) else np.inf)
+        for a, b in zip(starts[long_gap], ends[long_gap], strict=True)
+    )
+    adjacent = (~missing[1:]) & (~missing[:-1])
+    step = np.linalg.norm(np.diff(y, axis=0), axis=1) / np.diff(t)
+    report = GapReport(
+        name=region,
+        segment=segment,
+        gaps=len(starts),
+        missing_frames=int(missing.sum()),
+        interpolated_frames=int(lengths[~long_gap].sum()),
+        longest_gap_s=float(lengths.max() / rate) if len(lengths) else 0.0,
+        max_raw_speed_mps=float(step[adjacent].max()) if adjacent.any() else 0.0,
+    )
+    return _Segment(report, flagged, filled)
+
+
+@dataclass(frozen=True)
+class RecordedMotion:
+    """A take played in the cell (see the module docstring for the processing)."""
+
+    names: tuple[str, ...]
+    description: str
+    placement: Placement
+    take_start_s: float
+    take_end_s: float
+    loop_period_s: float | None  # None = hold beyond the end
+    spline: BSpline  # take time -> (P * 3,) positions, m, take frame
+    flagged: tuple[tuple[tuple[float, float], ...], ...]  # per point, take-time open intervals
+    reports: tuple[GapReport, ...]
+
+    def _take_time(self, t: FloatArray) -> tuple[FloatArray, BoolArray]:
+        tau = self.placement.take_time(t, self.take_start_s)
+        moving = tau >= self.take_start_s  # before its start the take holds its first frame
+        if self.loop_period_s is not None:
+            tau = np.where(
+                moving, self.take_start_s + np.mod(tau - self.take_start_s, self.loop_period_s), tau
+            )
+        else:
+            moving &= tau <= self.take_end_s
+        return np.clip(tau, self.take_start_s, self.take_end_s), moving
+
+    def sample(self, t: FloatArray) -> MotionArrays:
+        tau, moving = self._take_time(np.asarray(t, dtype=np.float64))
+        T, P = len(tau), len(self.names)
+        p = self.spline(tau).reshape(T, P, 3)
+        v = self.spline(tau, nu=1).reshape(T, P, 3) * moving[:, None, None]
+        a = self.spline(tau, nu=2).reshape(T, P, 3) * moving[:, None, None]
+        valid = np.ones((T, P), dtype=bool)
+        for i, intervals in enumerate(self.flagged):
+            for lo, hi in intervals:
+                valid[:, i] &= ~((tau > lo) & (tau < hi))
+        place = self.placement
+        return MotionArrays(place.position(p), place.velocity(v), place.acceleration(a), valid)
+
+    def gap_reports(self, t: FloatArray, valid: BoolArray) -> tuple[GapReport, ...]:
+        return tuple(
+            replace(r, flagged_s=flagged_intervals(t, valid[:, i]))
+            for i, r in enumerate(self.reports)
+        )
+
+
+def map_segments(
+    take: RecordedTake,
+    mapping: Mapping[str, str],
+    placement: Placement | None = None,
+    *,
+    max_gap_s: float = 0.1,
+    gap_fill: Literal["pchip", "linear"] = "pchip",
+    smoothing_hz: float = DEFAULT_SMOOTHING_HZ,
+    beyond_end: Literal["hold", "loop"] = "hold",
+) -> RecordedMotion:
+    """Play segments of ``take`` as the cell's body regions.
+
+    Args:
+        mapping: region id -> segment name of the take (e.g. ``{"hand": "right_hand"}``).
+        placement: where and how fast the take plays (default: as recorded).
+        max_gap_s: gaps up to this long (missing frames / frame rate, s) are interpolated
+            and trusted; longer ones are interpolated but flagged (``valid`` False).
+        gap_fill: ``"pchip"`` (shape-preserving cubic, no overshoot) or ``"linear"``.
+        smoothing_hz: cutoff of the smoothing spline, Hz (up to half the frame rate).
+        beyond_end: ``"hold"`` the last position (velocity 0) or ``"loop"`` the take.
+    """
+    placement = placement or Placement()
+    if not mapping:
+        raise ModelError("map_segments needs at least one region -> segment pair")
+    unknown = sorted({s for s in mapping.values() if s not in take.segments})
+    if unknown:
+        raise ModelError(
+            f"{take.source}: unknown segment(s) {unknown}; "
+            f"available: {', '.join(sorted(take.segments))}"
+        )
+    if not (np.isfinite(max_gap_s) and max_gap_s >= 0.0):
+        raise ModelError(f"max_gap_s must be a non-negative number of seconds, got {max_gap_s!r}")
+    if gap_fill not in ("pchip", "linear"):
+        raise ModelError(f"gap_fill must be 'pchip' or 'linear', got {gap_fill!r}")
+    if beyond_end not in ("hold", "loop"):
+        raise ModelError(f"beyond_end must be 'hold' or 'loop', got {beyond_end!r}")
+    nyquist = take.rate_hz / 2.0
+    if not (np.isfinite(smoothing_hz) and 0.0 < smoothing_hz <= nyquist):
+        raise ModelError(
+            f"smoothing_hz must be in (0, {nyquist:g}] Hz (half the frame rate), "
+            f"got {smoothing_hz!r}"
+        )
+    if len(take.t) < MIN_FRAMES:
+        raise ModelError(
+            f"{take.source}: at least {MIN_FRAMES} frames are needed to fit a spline, "
+            f"got {len(take.t)}"
+        )
+    t = np.asarray(take.t)
+    parts = [
+        _gap_fill(t, take.segments[s], take.rate_hz, max_gap_s, gap_fill, r, s)
+        for r, s in mapping.items()
+    ]
+    stacked = np.concatenate([p.filled for p in parts], axis=1)  # (F, P * 3)
+    lam = 1.0 / ((1.0 / take.rate_hz) * (2.0 * np.pi * smoothing_hz) ** 4)
+    spline = make_smoothing_spline(t, stacked, lam=lam)
+    scale = placement.scale * placement.time_scale
+    reports = tuple(
+        replace(p.report, max_raw_speed_mps=p.report.max_raw_speed_mps * scale) for p in parts
+    )
+    period = take.duration_s + 1.0 / take.rate_hz if beyond_end == "loop" else None
+    seam = ""
+    if period is not None:
+        jumps = [float(np.linalg.norm(p.filled[-1] - p.filled[0])) * placement.scale for p in parts]
+        seam = f", looped every {period:g} s (seam jump up to {max(jumps):.3f} m)"
+    pairs = ", ".join(f"{r}<-{s}" for r, s in mapping.items())
+    seam = seam or ", last position held after the end"
+    text = (
+        f"{take.source}: {pairs}; {placement.describe()}; gaps <= {max_gap_s} s filled "
+        f"({gap_fill}), longer flagged; smoothing spline {smoothing_hz:g} Hz{seam}"
+    )
+    return RecordedMotion(
+        names=tuple(mapping),
+        description=text,
+        placement=placement,
+        take_start_s=float(t[0]),
+        take_end_s=float(t[-1]),
+        loop_period_s=period,
+        spline=spline,
+        flagged=tuple(p.flagged for p in parts),
+        reports=reports,
+    )

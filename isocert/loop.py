@@ -1,0 +1,262 @@
+"""The control loop: reference -> nominal PD -> safety filter -> plant, logged every step.
+
+The plant is pluggable: :class:`KinematicPlant` integrates qdot += qddot dt, q += qdot dt
+(the paper's ideal kinematic simulation, usable without PyBullet); ``isocert.sim`` wraps
+PyBullet plants with the same interface. The controller sees the *estimated* human
+(camera + Kalman filter); every check is made on the *true* motion.
+
+Methods (what a cell is compared against, math.md section 9):
+
+- ``zcbf``: the filter of ``isocert.filter``;
+- ``nominal``: the same QP without rows (the unfiltered task within the joint boxes);
+- ``pfl_conservative``: the nominal task slowed down in time so that the task point's
+  reference speed never exceeds the lowest v_PFL of the exposed regions;
+- ``ssm``: the nominal task, paused (reference clock stopped, joints braked at qddot_max)
+  while the separation is below the protective separation distance S_p.
+
+Cycle time, defined once for every method: the first time at which the run's reference has
+finished AND the task point is within ``CYCLE_TOLERANCE_M`` of the final waypoint, moving
+slower than ``CYCLE_SPEED_M_S``. A run that lags its reference is charged for the lag; a run
+that never gets there within the horizon is reported as not completed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from isocert.control import RefState, Reference, nominal_acceleration
+from isocert.filter import SafetyFilter
+from isocert.robot import RobotModel
+
+FloatArray = NDArray[np.float64]
+Method = Literal["nominal", "pfl_conservative", "ssm", "zcbf"]
+
+CYCLE_TOLERANCE_M = 0.005
+CYCLE_SPEED_M_S = 0.05
+#: Extra time simulated after the cycle is complete (lets a contact or a stop show) [s].
+SETTLE_S = 0.2
+
+
+class Plant(Protocol):
+    """What executes the filter's joint accelerations."""
+
+    def step(self, q: FloatArray, qdot: FloatArray, qddot: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Advance one control period; returns the new (q, qdot) (rad, rad/s)."""
+        ...
+
+
+@dataclass
+class KinematicPlant:
+    """Ideal joint-velocity execution: qdot += qddot dt, q += qdot dt (semi-implicit Euler)."""
+
+    dt: float
+
+    def step(self, q: FloatArray, qdot: FloatArray, qddot: FloatArray) -> tuple[FloatArray, FloatArray]:
+        qdot_next = qdot + qddot * self.dt
+        return q + qdot_next * self.dt, qdot_next
+
+
+@dataclass(frozen=True)
+class SsmSettings:
+    """Speed and separation monitoring (ISO/TS 15066 5.5.4), SI units.
+
+    S_p = v_h (T_r + T_s) + v_r T_r + S_s + C + Z_d + Z_r, S_s = v_r T_s / 2 (constant
+    deceleration over the stopping time).
+    """
+
+    v_h: float = 1.6  # m/s, ISO 13855 walking speed (2.0 for reaching)
+    reaction_time_s: float = 0.1  # T_r
+    stopping_time_s: float = 0.3  # T_s
+    intrusion_m: float = 0.2  # C
+    human_uncertainty_m: float = 0.1  # Z_d
+    robot_uncertainty_m: float = 0.05  # Z_r
+
+    def protective_distance(self, v_r: float) -> float:
+        """S_p [m] for a robot speed toward the person v_r [m/s] (>= 0)."""
+        s_h = self.v_h * (self.reaction_time_s + self.stopping_time_s)
+        s_r = v_r * self.reaction_time_s
+        s_s = v_r * self.stopping_time_s / 2.0
+        return (
+            s_h + s_r + s_s + self.intrusion_m + self.human_uncertainty_m + self.robot_uncertainty_m
+        )
+
+
+@dataclass(frozen=True)
+class HumanTrack:
+    """Human motion at the control rate, (T, R, 3) per array: true and as estimated."""
+
+    true_position: FloatArray
+    true_velocity: FloatArray
+    seen_position: FloatArray
+    seen_velocity: FloatArray
+    seen_acceleration: FloatArray
+
+    @property
+    def steps(self) -> int:
+        return int(self.true_position.shape[0])
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything one run needs besides the plant."""
+
+    method: Method
+    robot: RobotModel
+    frame_ids: tuple[int, ...]  # control points' frames
+    task_point: int  # index of the task frame among the control points
+    reference: Reference
+    q0: FloatArray
+    dt: float
+    kp: float
+    kd: float
+    horizon_steps: int
+    gamma: float | None = None
+    time_scale: float = 1.0  # reference played this many times slower (pfl_conservative)
+    ssm: SsmSettings | None = None
+
+
+@dataclass
+class RunLog:
+    """Time series of one run (T steps, n joints, P pairs). Units: s, rad, m, m/s."""
+
+    t: FloatArray
+    q: FloatArray  # (T, n)
+    qdot: FloatArray  # (T, n)
+    x_task: FloatArray  # (T, 3)
+    x_ref: FloatArray  # (T, 3) the run's own reference (time-scaled / paused)
+    x_nominal: FloatArray  # (T, 3) the unscaled nominal reference at t
+    d: FloatArray  # (T, P) true surface distance (point model)
+    v_rel: FloatArray  # (T, P) true relative velocity
+    v_max: FloatArray  # (T, P) along the true u_s
+    a_max: FloatArray  # (T, P)
+    h: FloatArray  # (T, P) the controller's barrier value
+    active: NDArray[np.bool_]  # (T, P)
+    fallback: NDArray[np.bool_]  # (T,)
+    infeasible: NDArray[np.bool_]  # (T,)
+    outside_covering: NDArray[np.bool_]  # (T,)
+    a_max_clipped: NDArray[np.bool_]  # (T,)
+    ssm_stop: NDArray[np.bool_]  # (T,)
+    slack_max: FloatArray  # (T,)
+    cycle_time_s: float | None = None
+    steps: int = 0
+    extra: dict[str, FloatArray] = field(default_factory=dict)
+
+    def trim(self) -> None:
+        """Cut every array to the steps actually run."""
+        k, T = self.steps, self.t.shape[0]
+        for name, value in list(vars(self).items()):
+            if isinstance(value, np.ndarray) and value.shape[:1] == (T,):
+                setattr(self, name, value[:k])
+        self.extra = {key: v[:k] for key, v in self.extra.items()}
+
+
+def _empty_log(T: int, n: int, P: int) -> RunLog:
+    f = np.zeros
+    return RunLog(
+        t=f(T), q=f((T, n)), qdot=f((T, n)), x_task=f((T, 3)), x_ref=f((T, 3)),
+        x_nominal=f((T, 3)), d=f((T, P)), v_rel=f((T, P)), v_max=f((T, P)), a_max=f((T, P)),
+        h=f((T, P)), active=f((T, P), bool), fallback=f(T, bool), infeasible=f(T, bool),
+        outside_covering=f(T, bool), a_max_clipped=f(T, bool), ssm_stop=f(T, bool),
+        slack_max=f(T),
+    )  # fmt: skip
+
+
+def run(
+    spec: RunSpec,
+    safety: SafetyFilter,
+    human: HumanTrack,
+    plant: Plant,
+    *,
+    on_step: Callable[[int, FloatArray], None] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> RunLog:
+    """Run one method for at most ``spec.horizon_steps`` steps; stops early once the cycle
+    is complete (plus ``SETTLE_S``). ``on_step(k, q)`` lets a PyBullet world log geometric
+    distances at the executed configuration; ``progress(k)`` is called every 100 steps."""
+    robot, dt = spec.robot, spec.dt
+    T = min(spec.horizon_steps, human.steps)
+    n, P = robot.n, len(safety.pairs.radius)
+    log = _empty_log(T, n, P)
+    q, qdot = np.array(spec.q0, dtype=float), np.zeros(n)
+    ref_clock = 0.0
+    ref_end = spec.reference.duration_s * spec.time_scale
+    final = spec.reference.final_position
+    done_at: int | None = None
+    settle_steps = int(round(SETTLE_S / dt))
+    for k in range(T):
+        t = k * dt
+        kin = robot.point_kinematics(q, qdot, spec.frame_ids)
+        x, xd = kin.position[spec.task_point], kin.velocity[spec.task_point]
+        stop = False
+        if spec.ssm is not None and P:
+            stop = _ssm_violated(spec.ssm, safety, kin, qdot, human, k)
+        ref = _scaled_sample(spec.reference, ref_clock, spec.time_scale)
+        xdd_des = nominal_acceleration(x, xd, ref, spec.kp, spec.kd)
+        result = safety.step(
+            kin, q, qdot, spec.task_point, xdd_des,
+            human.seen_position[k], human.seen_velocity[k], human.seen_acceleration[k],
+        )  # fmt: skip
+        qddot = result.qddot
+        if stop:
+            lb, ub = safety.boxes(q, qdot)
+            qddot = np.clip(-qdot / dt, lb, ub)
+        if P:
+            geo, _, _, v_max_t, a_max_t = safety.pair_bounds(
+                kin, qdot, human.true_position[k], human.true_velocity[k]
+            )
+            log.d[k], log.v_rel[k], log.v_max[k], log.a_max[k] = geo.d, geo.v, v_max_t, a_max_t
+            log.h[k], log.active[k] = result.h, result.active
+        log.t[k], log.q[k], log.qdot[k], log.x_task[k] = t, q, qdot, x
+        log.x_ref[k] = ref.position
+        log.x_nominal[k] = spec.reference.sample(t).position
+        log.fallback[k], log.infeasible[k] = result.fallback, result.infeasible
+        log.outside_covering[k], log.a_max_clipped[k] = result.outside_covering, result.a_max_clipped
+        log.ssm_stop[k] = stop
+        log.slack_max[k] = float(result.slack.max()) if result.slack.size else 0.0
+        if on_step is not None:
+            on_step(k, q)
+        if progress is not None and k % 100 == 0:
+            progress(k)
+        if not stop:
+            ref_clock += dt
+        if done_at is None and ref_clock >= ref_end:
+            near = float(np.linalg.norm(x - final)) <= CYCLE_TOLERANCE_M
+            if near and float(np.linalg.norm(xd)) <= CYCLE_SPEED_M_S:
+                done_at = k
+                log.cycle_time_s = t
+        log.steps = k + 1
+        if done_at is not None and k - done_at >= settle_steps:
+            break
+        q, qdot = plant.step(q, qdot, qddot)
+    log.trim()
+    return log
+
+
+def _scaled_sample(reference: Reference, clock: float, time_scale: float) -> RefState:
+    """The reference played ``time_scale`` times slower, at run clock ``clock``."""
+    if time_scale == 1.0:
+        return reference.sample(clock)
+    r = reference.sample(clock / time_scale)
+    return RefState(r.position, r.velocity / time_scale, r.acceleration / time_scale**2)
+
+
+def _ssm_violated(
+    ssm: SsmSettings, safety: SafetyFilter, kin: object, qdot: FloatArray, human: HumanTrack, k: int
+) -> bool:
+    """True while some pair's separation is below S_p for the robot's speed toward it."""
+    geo, _, _, _, _ = safety.pair_bounds(
+        kin,  # type: ignore[arg-type]
+        qdot,
+        human.seen_position[k],
+        human.seen_velocity[k],
+    )
+    v_e = kin.velocity[safety.pairs.point_index]  # type: ignore[attr-defined]
+    # Robot speed toward the person: the component of v_e along -u_s, if positive.
+    v_r = np.maximum(-np.einsum("pi,pi->p", geo.u_s, v_e), 0.0)
+    s_p = np.array([ssm.protective_distance(float(v)) for v in v_r])
+    return bool(np.any(geo.d < s_p))

@@ -1,0 +1,272 @@
+"""From a loaded cell to what a run needs: the task reference, the human motion, the filter.
+
+Kept apart from ``isocert.build`` (which validates the cell) so that the analysis of limits
+and coverings does not need a task or a human motion.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from isocert.build import Cell
+from isocert.cell import (
+    ApproachMotionSpec,
+    BvhMotionSpec,
+    CsvMotionSpec,
+    PeriodicMotionSpec,
+    RandomReachingSpec,
+    StaticMotionSpec,
+    ViconMotionSpec,
+)
+from isocert.control import Reference, cartesian_reference_from_joint, cartesian_trajectory, joint_trajectory
+from isocert.covering import CoveringCache
+from isocert.errors import CellError, ModelError
+from isocert.filter import FilterSettings, PairSpec, SafetyFilter
+from isocert.human import (
+    HumanEstimate,
+    HumanSamples,
+    MotionSource,
+    Placement,
+    estimate,
+    linear_approach_retreat,
+    map_segments,
+    periodic,
+    random_reaching,
+    read_bvh,
+    read_generic_csv,
+    read_vicon_csv,
+    samples,
+    static,
+)
+from isocert.loop import HumanTrack, SsmSettings
+from isocert.qp import make_backend
+
+FloatArray = NDArray[np.float64]
+
+
+def task_frame_index(cell: Cell) -> tuple[tuple[int, ...], int]:
+    """Frame ids for the kinematics (control points, then the task frame if it is not one)
+    and the index of the task frame among them."""
+    ids = [c.frame_id for c in cell.control_points]
+    task = cell.spec.task
+    frame = task.frame if task is not None and task.frame is not None else None
+    if frame is None:
+        return tuple(ids), 0
+    names = [c.frame for c in cell.control_points]
+    if frame in names:
+        return tuple(ids), names.index(frame)
+    try:
+        ids.append(cell.robot.frame_id(frame))
+    except ModelError as exc:
+        raise CellError(str(cell.path), "task.frame", str(exc)) from None
+    return tuple(ids), len(ids) - 1
+
+
+def build_reference(cell: Cell, frame_ids: tuple[int, ...], task_point: int) -> Reference:
+    """The task reference of the task frame (Cartesian; joint waypoints are mapped by FK)."""
+    file, task = str(cell.path), cell.spec.task
+    if task is None:
+        raise CellError(file, "task", "a `task` section (waypoints and timing) to simulate")
+    try:
+        if task.waypoints is not None:
+            return cartesian_trajectory(
+                np.asarray(task.waypoints),
+                durations=task.durations,
+                speed=task.speed,
+                acceleration=task.acceleration,
+                profile=task.profile,
+                cycles=task.cycles,
+                dwell_s=task.dwell,
+            )
+        assert task.joint_waypoints is not None  # schema guarantees one of the two
+        wp = np.asarray(task.joint_waypoints, dtype=float)
+        if wp.ndim != 2 or wp.shape[1] != cell.robot.n:
+            raise CellError(
+                file, "task.joint_waypoints", f"waypoints of {cell.robot.n} joint values each"
+            )
+        traj = joint_trajectory(
+            wp,
+            durations=task.durations,
+            speed=task.speed,
+            acceleration=task.acceleration,
+            profile=task.profile,
+            cycles=task.cycles,
+            dwell_s=task.dwell,
+        )
+        robot, fid = cell.robot, frame_ids[task_point]
+        zeros = np.zeros(robot.n)
+
+        def fk(q: FloatArray) -> FloatArray:
+            return robot.point_kinematics(q, zeros, [fid]).position[0]
+
+        def jac(q: FloatArray) -> FloatArray:
+            return robot.point_kinematics(q, zeros, [fid]).jacobian[0]
+
+        def drift(q: FloatArray, qd: FloatArray) -> FloatArray:
+            return robot.point_kinematics(q, qd, [fid]).drift[0]
+
+        return cartesian_reference_from_joint(traj, fk, jac, drift)
+    except ModelError as exc:
+        raise CellError(file, "task", str(exc)) from None
+
+
+def motion_source(cell: Cell, seed: int) -> MotionSource:
+    """The human motion source of the cell (one tracked point per region id)."""
+    file, human = str(cell.path), cell.spec.human
+    m = human.motion
+    ids = [r.id for r in cell.regions]
+    if m is None:
+        raise CellError(file, "human.motion", "a `motion` section to simulate the person")
+    base = cell.path.parent
+    try:
+        if isinstance(m, ViconMotionSpec | BvhMotionSpec | CsvMotionSpec):
+            return _recorded(m, base, ids)
+        unknown = sorted(set(m.offsets) - set(ids))
+        if unknown:
+            raise CellError(file, "human.motion.offsets", f"region ids of the cell ({ids}); unknown {unknown}")
+        points = {i: m.offsets.get(i, [0.0, 0.0, 0.0]) for i in ids}
+        if isinstance(m, StaticMotionSpec):
+            return static(m.position, points=points)
+        if isinstance(m, ApproachMotionSpec):
+            return linear_approach_retreat(
+                m.start, m.end, t_start=m.t_start, t_move=m.t_move, t_hold=m.t_hold,
+                repeat=m.repeat, points=points,
+            )  # fmt: skip
+        if isinstance(m, PeriodicMotionSpec):
+            return periodic(m.center, m.amplitude, m.period, m.phase, points=points)
+        if isinstance(m, RandomReachingSpec):
+            kwargs = {} if m.a_max is None else {"a_max": m.a_max}
+            return random_reaching(
+                m.box_min, m.box_max, v_max=m.v_max, seed=seed if m.seed is None else m.seed,
+                points=points, **kwargs,
+            )  # fmt: skip
+    except ModelError as exc:
+        raise CellError(file, "human.motion", str(exc)) from None
+    raise CellError(file, "human.motion.type", "a known motion type")  # unreachable by schema
+
+
+def _recorded(m: ViconMotionSpec | BvhMotionSpec | CsvMotionSpec, base: Path, ids: list[str]) -> MotionSource:
+    path = (base / m.file).resolve()
+    if isinstance(m, ViconMotionSpec):
+        take, mapping = read_vicon_csv(path), m.segments
+    elif isinstance(m, BvhMotionSpec):
+        take, mapping = read_bvh(path, unit=m.unit), m.segments
+    else:
+        cols = {k: (v[0], v[1], v[2]) for k, v in m.columns.items()}
+        take = read_generic_csv(path, columns=cols, time_column=m.time_column, rate_hz=m.rate_hz, unit=m.unit)
+        mapping = {k: k for k in m.columns}
+    missing = sorted(set(ids) - set(mapping))
+    if missing:
+        raise ModelError(f"every region needs a tracked segment; no mapping for {missing}")
+    p = m.placement
+    placement = Placement(
+        offset=tuple(p.offset),  # type: ignore[arg-type]
+        rotation_rpy_deg=tuple(p.rotation_rpy_deg),  # type: ignore[arg-type]
+        time_shift_s=p.time_shift,
+        scale=p.scale,
+        time_scale=p.time_scale,
+    )
+    ordered = {i: mapping[i] for i in ids}
+    return map_segments(take, ordered, placement, max_gap_s=m.max_gap, beyond_end=m.beyond_end)
+
+
+def human_motion(cell: Cell, duration_s: float, seed: int) -> tuple[HumanSamples, HumanEstimate]:
+    """True samples at the control rate and the controller's estimate (camera + Kalman)."""
+    dt = cell.spec.controller.dt
+    source = motion_source(cell, seed)
+    try:
+        truth = samples(source, duration_s, dt)
+        s = cell.spec.human.sensing
+        seen = estimate(truth, rate_hz=s.rate_hz, noise_std_m=s.noise_std, latency_s=s.latency, seed=seed)
+    except ModelError as exc:
+        raise CellError(str(cell.path), "human", str(exc)) from None
+    return truth, seen
+
+
+def human_track(truth: HumanSamples, seen: HumanEstimate, order: list[str]) -> HumanTrack:
+    """Arrays in the cell's region order."""
+    idx = [truth.names.index(i) for i in order]
+    jdx = [seen.names.index(i) for i in order]
+    return HumanTrack(
+        truth.position[:, idx],
+        truth.velocity[:, idx],
+        seen.position[:, jdx],
+        seen.velocity[:, jdx],
+        seen.acceleration[:, jdx],
+    )
+
+
+def pair_spec(cell: Cell) -> PairSpec:
+    """Every control point x every region, control points outer (as ``Cell.pair_names``)."""
+    C, R = len(cell.control_points), len(cell.regions)
+    point_index = np.repeat(np.arange(C), R)
+    region_index = np.tile(np.arange(R), C)
+    radius = np.array(
+        [cell.control_points[c].radius_m + cell.regions[r].radius_m for c, r in zip(point_index, region_index, strict=True)]
+    )
+    v_pfl = np.array([cell.regions[r].limits.v_pfl_m_s for r in region_index])
+    return PairSpec(point_index, region_index, radius, v_pfl)
+
+
+def filter_settings(cell: Cell, gamma: float, *, enabled: bool) -> FilterSettings:
+    s, c = cell.spec.safety, cell.spec.controller
+    return FilterSettings(
+        gamma=gamma,
+        dt=c.dt,
+        lam=c.regularization,
+        braking=s.braking,
+        v_star=s.v_star,
+        kind=s.set,
+        v_h_max=s.v_h_max,
+        v_up=s.v_up,
+        d_max=s.d_max,
+        ellipses=s.ellipses,
+        braking_accel=s.braking_accel,
+        enabled=enabled,
+    )
+
+
+def make_filter(
+    cell: Cell, gamma: float, *, enabled: bool, solver: str, cache: CoveringCache
+) -> SafetyFilter:
+    settings = filter_settings(cell, gamma, enabled=enabled)
+    try:
+        backend = make_backend(solver)
+    except ModelError as exc:
+        raise CellError("--solver", "", str(exc)) from None
+    r = cell.robot
+    return SafetyFilter(
+        pair_spec(cell), cell.qdot_max, cell.qddot_max, r.q_lower, r.q_upper, backend, settings, cache
+    )
+
+
+def ssm_settings(cell: Cell) -> SsmSettings:
+    s = cell.spec.safety.ssm
+    return SsmSettings(
+        v_h=s.v_h,
+        reaction_time_s=s.reaction_time,
+        stopping_time_s=s.stopping_time,
+        intrusion_m=s.intrusion,
+        human_uncertainty_m=s.human_uncertainty,
+        robot_uncertainty_m=s.robot_uncertainty,
+    )
+
+
+def pfl_time_scale(reference: Reference, v_cap: float, dt: float) -> float:
+    """How many times slower the reference must play so its peak speed is <= v_cap (>= 1)."""
+    t = np.arange(0.0, reference.duration_s + dt, dt)
+    _, vel, _ = reference.sample_many(t)
+    peak = float(np.max(np.linalg.norm(vel, axis=1)))
+    if v_cap <= 0.0:
+        raise ModelError(
+            "pfl_conservative needs v_PFL > 0 for every exposed region; a region with "
+            "v_PFL = 0 (skull, face) forbids any transient contact: the robot may not move"
+        )
+    return max(1.0, peak / v_cap)
+
+
+ProgressFn = Callable[[int], None]

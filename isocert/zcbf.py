@@ -1,0 +1,154 @@
+"""Pair geometry and the zeroing control barrier function rows (paper eqs. 7-11, 20-29).
+
+For one pair (a robot control point and a human body region) at one state (math.md 2, 5):
+
+    dx = x_e - x_h,  rho = |dx|,  u_s = dx / rho,  d = rho - r_e - r_h,  v = u_s . (v_e - v_h)
+    h  = sum_i max(0, 1 - (d - D_i)^2 / a_i^2 - (v - V_i)^2 / b_i^2)          (22)
+    dh/dt = beta + phi qddot, summed over the ellipses that contain the state:
+    phi   = w_v * u_s^T J                            w_v = sum_i -2 (v - V_i) / b_i^2
+    beta  = w_d * v + w_v * [u_s^T (Jdot qdot - a_h) + (|dv|^2 - v^2) / rho]
+                                                     w_d = sum_i -2 (d - D_i) / a_i^2
+The row the filter enforces is phi qddot >= -beta - gamma h  (28, 29). Printed eq. 25 has a
+stray minus sign in front of the bracket; this form follows from (20) and (11).
+
+Everything is vectorised over pairs (P) and ellipses (n): no Python loop over ellipses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: Centre distances below this [m] leave the direction u_s undefined: treated as contact.
+RHO_MIN = 1e-6
+
+
+@dataclass(frozen=True, slots=True)
+class PairGeometry:
+    """Geometry of P pairs at one instant (shapes in brackets).
+
+    Attributes:
+        d: surface distance [m] (P,).
+        v: relative velocity along u_s [m/s] (P,), negative when approaching.
+        rho: centre distance [m] (P,), clamped below at RHO_MIN.
+        u_s: unit direction from the human point to the robot point (P, 3).
+        dv: relative velocity v_e - v_h [m/s] (P, 3).
+        degenerate: rho < RHO_MIN, direction undefined (P,) bool.
+    """
+
+    d: FloatArray
+    v: FloatArray
+    rho: FloatArray
+    u_s: FloatArray
+    dv: FloatArray
+    degenerate: NDArray[np.bool_]
+
+
+def pair_geometry(
+    x_e: FloatArray,
+    v_e: FloatArray,
+    x_h: FloatArray,
+    v_h: FloatArray,
+    radius: FloatArray,
+) -> PairGeometry:
+    """Eqs. 7-9 for P pairs: x_e, v_e, x_h, v_h (P, 3) in m and m/s; radius = r_e + r_h (P,) m.
+
+    A degenerate pair (coincident centres) gets u_s = +z so that every output stays finite;
+    callers must treat it as contact (its ``degenerate`` flag is set).
+    """
+    dx = x_e - x_h
+    rho_raw = np.sqrt(np.einsum("pi,pi->p", dx, dx))
+    degenerate = rho_raw < RHO_MIN
+    rho = np.maximum(rho_raw, RHO_MIN)
+    u_s = dx / rho[:, None]
+    if degenerate.any():
+        u_s[degenerate] = (0.0, 0.0, 1.0)
+    dv = v_e - v_h
+    v = np.einsum("pi,pi->p", u_s, dv)
+    return PairGeometry(rho_raw - radius, v, rho, u_s, dv, degenerate)
+
+
+@dataclass(frozen=True, slots=True)
+class BarrierTerms:
+    """Barrier value and the scalar weights of its time derivative, per pair.
+
+    Attributes:
+        h: barrier value (P,), > 0 inside the union of ellipses, 0 outside.
+        w_d: sum over containing ellipses of dh_i/dd = -2 (d - D_i) / a_i^2 [1/m] (P,).
+        w_v: sum over containing ellipses of dh_i/dv = -2 (v - V_i) / b_i^2 [s/m] (P,).
+        inside: h > 0 (P,) bool.
+    """
+
+    h: FloatArray
+    w_d: FloatArray
+    w_v: FloatArray
+    inside: NDArray[np.bool_]
+
+
+def barrier_terms(
+    d: FloatArray,
+    v: FloatArray,
+    D: FloatArray,
+    V: FloatArray,
+    a: FloatArray,
+    b: FloatArray,
+) -> BarrierTerms:
+    """h and its partial derivatives for P pairs: d, v (P,); ellipses D, V, a, b (P, n) in SI."""
+    ed = (d[:, None] - D) / a  # (P, n)
+    ev = (v[:, None] - V) / b
+    hi = 1.0 - ed * ed - ev * ev
+    inside_i = hi > 0.0
+    h = np.where(inside_i, hi, 0.0).sum(axis=1)
+    w_d = np.where(inside_i, -2.0 * ed / a, 0.0).sum(axis=1)
+    w_v = np.where(inside_i, -2.0 * ev / b, 0.0).sum(axis=1)
+    return BarrierTerms(h, w_d, w_v, h > 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class CbfRows:
+    """The ZCBF constraint rows  phi qddot >= lower  for P pairs.
+
+    Attributes:
+        h: barrier value (P,).
+        beta: drift part of dh/dt [1/s] (P,).
+        phi: input part of dh/dt, (P, n_joints) [s per rad/s^2 ... 1/s per unit qddot].
+        lower: -beta - gamma h (P,).
+        inside: h > 0 (P,) bool.
+    """
+
+    h: FloatArray
+    beta: FloatArray
+    phi: FloatArray
+    lower: FloatArray
+    inside: NDArray[np.bool_]
+
+
+def cbf_rows(
+    geometry: PairGeometry,
+    terms: BarrierTerms,
+    uJ: FloatArray,
+    u_drift: FloatArray,
+    u_a_h: FloatArray,
+    gamma: float,
+) -> CbfRows:
+    """Rows of eqs. 28-29. uJ = u_s^T J (P, n_joints); u_drift = u_s . Jdot qdot (P,) m/s^2;
+    u_a_h = u_s . a_h (P,) m/s^2; gamma [1/s] of alpha(h) = gamma h."""
+    g = geometry
+    centripetal = (np.einsum("pi,pi->p", g.dv, g.dv) - g.v * g.v) / g.rho
+    bracket = u_drift - u_a_h + centripetal
+    beta = terms.w_d * g.v + terms.w_v * bracket
+    phi = terms.w_v[:, None] * uJ
+    lower = -beta - gamma * terms.h
+    return CbfRows(terms.h, beta, phi, lower, terms.inside)
+
+
+def relative_acceleration(
+    geometry: PairGeometry, u_a_e: FloatArray, u_a_h: FloatArray
+) -> FloatArray:
+    """dv_rel/dt of eq. 20 [m/s^2] (P,): u_s . (a_e - a_h) + (|dv|^2 - v^2) / rho."""
+    g = geometry
+    return u_a_e - u_a_h + (np.einsum("pi,pi->p", g.dv, g.dv) - g.v * g.v) / g.rho

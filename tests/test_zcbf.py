@@ -1,0 +1,111 @@
+"""The ZCBF rows (math.md section 5): h, beta, phi against finite differences along a step."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from isocert.robot import RobotModel
+from isocert.zcbf import RHO_MIN, barrier_terms, cbf_rows, pair_geometry, relative_acceleration
+
+CELLS = Path(__file__).resolve().parents[1] / "cells"
+
+
+@pytest.fixture(scope="module")
+def ur5() -> RobotModel:
+    return RobotModel.from_urdf(CELLS / "robots" / "ur5.urdf")
+
+
+def _state_at(robot, fid, q, qdot, qddot, x_h, v_h, a_h, t, radius, ellipses):
+    """(h, d, v) of one pair with the robot and the human under constant accelerations."""
+    q_t = q + qdot * t + 0.5 * qddot * t * t
+    qdot_t = qdot + qddot * t
+    kin = robot.point_kinematics(q_t, qdot_t, [fid])
+    xh = x_h + v_h * t + 0.5 * a_h * t * t
+    vh = v_h + a_h * t
+    geo = pair_geometry(kin.position, kin.velocity, xh[None], vh[None], np.array([radius]))
+    terms = barrier_terms(geo.d, geo.v, *ellipses)
+    return terms.h[0], geo.d[0], geo.v[0]
+
+
+def _covering_around(d0: float, v0: float, rng: np.random.Generator):
+    """A few ellipses that all contain (d0, v0) — so every term of the sum is active."""
+    n = 5
+    D = d0 + rng.uniform(-0.01, 0.01, n)
+    V = v0 + rng.uniform(-0.05, 0.05, n)
+    a = np.abs(D - d0) * 3 + rng.uniform(0.02, 0.05, n)
+    b = np.abs(V - v0) * 3 + rng.uniform(0.1, 0.3, n)
+    return D[None], V[None], a[None], b[None]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_beta_phi_match_finite_difference_of_h(ur5: RobotModel, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    fid = ur5.frame_id("tool0")
+    q = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0]) + rng.uniform(-0.4, 0.4, 6)
+    qdot = rng.uniform(-1.0, 1.0, 6)
+    qddot = rng.uniform(-10.0, 10.0, 6)
+    kin = ur5.point_kinematics(q, qdot, [fid])
+    x_h = kin.position[0] + rng.uniform(-0.3, 0.3, 3)
+    v_h = rng.uniform(-0.5, 0.5, 3)
+    a_h = rng.uniform(-2.0, 2.0, 3)
+    radius = 0.1
+    geo = pair_geometry(kin.position, kin.velocity, x_h[None], v_h[None], np.array([radius]))
+    ellipses = _covering_around(geo.d[0], geo.v[0], rng)
+    terms = barrier_terms(geo.d, geo.v, *ellipses)
+    assert terms.h[0] > 0
+    uJ = geo.u_s @ kin.jacobian[0]
+    u_drift = geo.u_s[0] @ kin.drift[0]
+    u_a_h = geo.u_s[0] @ a_h
+    rows = cbf_rows(geo, terms, uJ, np.array([u_drift]), np.array([u_a_h]), gamma=1.0)
+    predicted = rows.beta[0] + rows.phi[0] @ qddot
+
+    eps = 1e-5
+    args = (ur5, fid, q, qdot, qddot, x_h, v_h, a_h)
+    h_plus = _state_at(*args, eps, radius, ellipses)[0]
+    h_minus = _state_at(*args, -eps, radius, ellipses)[0]
+    numeric = (h_plus - h_minus) / (2 * eps)
+    assert predicted == pytest.approx(numeric, rel=1e-5, abs=1e-6)
+
+
+def test_relative_acceleration_matches_finite_difference(ur5: RobotModel) -> None:
+    rng = np.random.default_rng(7)
+    fid = ur5.frame_id("tool0")
+    q = np.array([0.3, -1.2, 1.4, -1.5, -1.57, 0.2])
+    qdot, qddot = rng.uniform(-1, 1, 6), rng.uniform(-10, 10, 6)
+    kin = ur5.point_kinematics(q, qdot, [fid])
+    x_h = kin.position[0] + np.array([0.2, -0.1, 0.15])
+    v_h, a_h = np.array([0.3, 0.1, -0.2]), np.array([1.0, -0.5, 0.3])
+    geo = pair_geometry(kin.position, kin.velocity, x_h[None], v_h[None], np.array([0.1]))
+    a_e = kin.drift[0] + kin.jacobian[0] @ qddot
+    predicted = relative_acceleration(geo, geo.u_s @ a_e, geo.u_s @ a_h)[0]
+    eps = 1e-5
+    big = (np.zeros(1), np.zeros(1), np.ones(1)[None], np.ones(1)[None])
+    args = (ur5, fid, q, qdot, qddot, x_h, v_h, a_h)
+    v_plus = _state_at(*args, eps, 0.1, big)[2]
+    v_minus = _state_at(*args, -eps, 0.1, big)[2]
+    assert predicted == pytest.approx((v_plus - v_minus) / (2 * eps), rel=1e-5)
+
+
+def test_h_is_sum_of_positive_parts_and_zero_outside() -> None:
+    D, V = np.array([[0.1, 0.2]]), np.array([[0.0, -0.5]])
+    a, b = np.array([[0.1, 0.1]]), np.array([[0.5, 0.5]])
+    inside = barrier_terms(np.array([0.1]), np.array([0.0]), D, V, a, b)
+    # (0.1, 0): h_1 = 1, h_2 = 1 - 1 - 1 < 0 -> only the first ellipse counts.
+    assert inside.h[0] == pytest.approx(1.0)
+    assert inside.inside[0]
+    outside = barrier_terms(np.array([1.0]), np.array([3.0]), D, V, a, b)
+    assert outside.h[0] == 0.0
+    assert outside.w_d[0] == 0.0 and outside.w_v[0] == 0.0
+    assert not outside.inside[0]
+
+
+def test_coincident_points_are_finite_and_flagged() -> None:
+    x = np.zeros((1, 3))
+    geo = pair_geometry(x, x, x, x, np.array([0.1]))
+    assert geo.degenerate[0]
+    assert np.all(np.isfinite(geo.u_s)) and np.isfinite(geo.v[0])
+    assert geo.rho[0] == RHO_MIN
+    assert geo.d[0] == pytest.approx(-0.1)
