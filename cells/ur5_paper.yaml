@@ -28,7 +28,9 @@ human:
     amplitude: [0.25, 0.0, 0.0]      # m: across the path (x), peak speed 2 pi A / T = 0.4 m/s
     period: 3.9                      # s
     phase: 0.0                       # rad
-  sensing: {rate_hz: 60, noise_std: 0.002, latency: 0.0}   # camera, Hz / m / s
+  # Ideal tracking, as the paper's simulation (a deterministic obstacle known exactly).
+  # A 60 Hz camera with noise: {rate_hz: 60, noise_std: 0.002, margin: 0.01}.
+  sensing: {rate_hz: 500, noise_std: 0.0, latency: 0.0}   # Hz, m, s
 task:
   frame: tool0
   waypoints: [[0.49, 0.11, 0.43], [0.49, -0.35, 0.43]]     # m; the cycle closes back to the first

@@ -18,6 +18,7 @@ from isocert.errors import CellError, ModelError
 from isocert.regions import (
     ISO_ROBOT_MASS_SOURCE,
     RegionLimits,
+    get_region,
     region_limits,
     robot_effective_mass_iso,
 )
@@ -123,6 +124,11 @@ def load_cell(path: Path | str) -> Cell:
         mass_source = ISO_ROBOT_MASS_SOURCE
     regions = []
     for i, hr in enumerate(spec.human.regions):
+        if hr.region is not None:
+            try:
+                get_region(hr.region)
+            except ModelError as exc:
+                raise CellError(file, f"human.regions[{i}].region", str(exc)) from None
         try:
             limits = region_limits(
                 hr.id,
@@ -135,8 +141,7 @@ def load_cell(path: Path | str) -> Cell:
                 robot_mass_source=mass_source,
             )
         except ModelError as exc:
-            key = "region" if hr.region is not None and "region" in str(exc) else "limits"
-            raise CellError(file, f"human.regions[{i}].{key}", str(exc)) from None
+            raise CellError(file, f"human.regions[{i}].limits", str(exc)) from None
         regions.append(HumanRegion(limits, hr.radius))
     return Cell(
         spec=spec,

@@ -32,9 +32,11 @@ from isocert.errors import CellError
 
 SCHEMA_VERSION = 1
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-NonNegativeFloat = Annotated[float, Field(ge=0)]
-Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+# strict: a YAML `true` is not 1.0 kg; allow_inf_nan=False: `.nan` and `.inf` are refused.
+FiniteFloat = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+PositiveFloat = Annotated[float, Field(gt=0, strict=True, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Field(ge=0, strict=True, allow_inf_nan=False)]
+Vector3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)]
 
 
 class _Strict(BaseModel):
@@ -57,10 +59,10 @@ class RobotSpec(_Strict):
     joints: list[str] | None = Field(
         None, description="Actuated joints, in order; null = every movable joint of the URDF."
     )
-    initial_q: list[float] | None = Field(
+    initial_q: list[FiniteFloat] | None = Field(
         None, description="Initial joint positions, rad, one per actuated joint; null = zeros."
     )
-    locked: dict[str, float] = Field(
+    locked: dict[str, FiniteFloat] = Field(
         {}, description="Joint name -> position (rad or m) for movable joints not in `joints`."
     )
     joint_velocity_limit: PositiveFloat | list[PositiveFloat] | None = Field(
@@ -110,7 +112,7 @@ class TaskSpec(_Strict):
     waypoints: list[Vector3] | None = Field(
         None, min_length=2, description="Cartesian waypoints of the frame in the world, m."
     )
-    joint_waypoints: list[list[float]] | None = Field(
+    joint_waypoints: list[list[FiniteFloat]] | None = Field(
         None, min_length=2, description="Joint-space waypoints, rad, one value per joint."
     )
     durations: list[PositiveFloat] | None = Field(
@@ -165,7 +167,9 @@ class SafetySpec(_Strict):
     filter: Literal["zcbf", "none"] = Field(
         "zcbf", description="`none` runs the zcbf method unfiltered (to show a failing cell)."
     )
-    gamma: list[PositiveFloat] = Field([1.0, 15.0], min_length=1, description="alpha(h) = gamma h, 1/s.")
+    gamma: list[PositiveFloat] = Field(
+        [1.0, 15.0], min_length=1, description="alpha(h) = gamma h, 1/s."
+    )
     braking: Literal["paper", "kinematic"] = "paper"
     v_star: NonNegativeFloat = Field(0.0, description="v*, m/s (paper braking: only 0).")
     set: Literal["paper", "extended"] = "paper"
@@ -185,12 +189,17 @@ class SensingSpec(_Strict):
     rate_hz: PositiveFloat = Field(60.0, description="Camera frame rate, Hz.")
     noise_std: NonNegativeFloat = Field(0.005, description="Position noise (1 sigma), m.")
     latency: NonNegativeFloat = Field(0.0, description="Camera latency, s.")
+    margin: NonNegativeFloat = Field(
+        0.0,
+        description="Added to every region radius in the controller only (not in the checks), "
+        "m: a guard band for tracking error.",
+    )
 
 
 class PlacementSpec(_Strict):
     offset: Vector3 = Field([0.0, 0.0, 0.0], description="Added after rotation, m.")
     rotation_rpy_deg: Vector3 = Field([0.0, 0.0, 0.0], description="Roll, pitch, yaw, deg.")
-    time_shift: float = Field(0.0, description="Take time at run time 0, s.")
+    time_shift: FiniteFloat = Field(0.0, description="Take time at run time 0, s.")
     scale: PositiveFloat = Field(1.0, description="Spatial scale of the take.")
     time_scale: PositiveFloat = Field(1.0, description="Playback speed of the take.")
 
@@ -221,7 +230,7 @@ class PeriodicMotionSpec(_Motion):
     center: Vector3
     amplitude: Vector3
     period: PositiveFloat = Field(description="s.")
-    phase: float = Field(0.0, description="rad.")
+    phase: FiniteFloat = Field(0.0, description="rad.")
 
 
 class RandomReachingSpec(_Motion):
@@ -249,6 +258,12 @@ class BvhMotionSpec(_Recorded):
     type: Literal["bvh"]
     segments: dict[str, str] = Field(min_length=1, description="Region id -> BVH joint.")
     unit: Literal["m", "cm", "mm"] = "cm"
+    euler: Literal["intrinsic", "extrinsic"] = Field(
+        "intrinsic", description="How the rotation channels compose (standard BVH: intrinsic)."
+    )
+    rotation_order: str | None = Field(
+        None, description="Override of the channel order, e.g. ZXY; null = as declared."
+    )
 
 
 class CsvMotionSpec(_Recorded):
@@ -329,6 +344,13 @@ def _construct_unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -
     seen: set[Any] = set()
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=True)  # type: ignore[no-untyped-call]
+        mark = key_node.start_mark
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"a key must be a plain value, got {type(key).__name__}", mark
+            ) from None
         if key in seen:
             mark = key_node.start_mark
             raise yaml.constructor.ConstructorError(
@@ -354,23 +376,34 @@ def key_path(loc: Sequence[str | int]) -> str:
     return out
 
 
-def _describe(error: Mapping[str, Any]) -> tuple[str, str]:
-    """(key path, expected) for one pydantic error, dropping union-branch noise from the path."""
-    loc = [p for p in error["loc"] if not (isinstance(p, str) and ("[" in p or p in _TYPE_TAGS))]
+def _describe(error: Mapping[str, Any], data: Any) -> tuple[str, str]:
+    """(key path, expected) for one pydantic error.
+
+    Pydantic's location mixes real keys with union-branch and type tags (``float``,
+    ``static``, ``function-after[...]``); a part is kept only if it indexes the input data.
+    """
+    loc: list[str | int] = []
+    node = data
+    for part in error["loc"]:
+        if isinstance(node, dict) and part in node:
+            loc.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            loc.append(part)
+            node = node[part]
+        elif error["type"] in ("extra_forbidden", "missing") and part == error["loc"][-1]:
+            loc.append(part)  # the key itself is absent from (missing) or unknown to the schema
     kind = error["type"]
     if kind == "extra_forbidden":
         return key_path(loc), "unknown key (check its spelling; `isocert schema` lists the keys)"
     if kind == "missing":
         return key_path(loc), "required key is missing"
     if kind == "literal_error" and loc and loc[-1] == "schema_version":
-        return key_path(loc), f"schema_version {SCHEMA_VERSION} (the only version this isocert reads)"
+        expected = f"schema_version {SCHEMA_VERSION} (the only version this isocert reads)"
+        return key_path(loc), expected
     return key_path(loc), f"{error['msg']} (got {error.get('input')!r})"
 
 
-_TYPE_TAGS = {
-    "float", "list", "int", "str", "bool", "dict", "function-after", "constrained-float",
-    "static", "approach_retreat", "periodic", "random_reaching", "vicon_csv", "bvh", "csv",
-}  # fmt: skip
 
 
 def read_yaml(path: Path) -> Any:
@@ -382,7 +415,9 @@ def read_yaml(path: Path) -> Any:
     except (OSError, UnicodeDecodeError) as exc:
         raise CellError(str(path), "", f"cannot be read as UTF-8 text ({exc})") from None
     try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except (ValueError, TypeError, RecursionError) as exc:  # e.g. `!!float heavy`
+        raise CellError(str(path), "", f"invalid YAML: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -393,11 +428,15 @@ def read_yaml(path: Path) -> Any:
 def parse_cell(data: Any, file: str) -> CellSpec:
     """Validate already-parsed YAML data against the schema; ``file`` names it in errors."""
     if not isinstance(data, dict):
-        raise CellError(file, "", f"a mapping of keys (schema_version, name, robot, human), got {type(data).__name__}")
+        raise CellError(
+            file,
+            "",
+            f"a mapping of keys (schema_version, name, robot, human), got {type(data).__name__}",
+        )
     try:
         return CellSpec.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors()
-        path, expected = _describe(errors[0])
+        path, expected = _describe(errors[0], data)
         more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
         raise CellError(file, path, expected + more) from None

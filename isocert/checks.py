@@ -83,7 +83,9 @@ class Invariance:
         return dict(vars(self))
 
 
-def safe_set_violations(log: RunLog, safety: SafetyFilter) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.bool_]]:
+def safe_set_violations(
+    log: RunLog, safety: SafetyFilter
+) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.bool_]]:
     """Per (step, pair): outside S (bool), the margin v_rel + B(d) [m/s], active (bool)."""
     T, P = log.d.shape
     outside = np.zeros((T, P), dtype=bool)
@@ -112,7 +114,9 @@ def contacts(log: RunLog, reduced_mass: FloatArray) -> list[Contact]:
         if not touching.any():
             continue
         edges = np.diff(np.concatenate([[0], touching.astype(np.int8), [0]]))
-        for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+        for start, stop in zip(
+            np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True
+        ):
             # The approach speed at the step before the overlap counts too: it is the impact.
             lo = max(start - 1, 0)
             speed = float(np.max(np.maximum(-log.v_rel[lo:stop, p], 0.0)))
@@ -129,7 +133,9 @@ def path_deviation(executed: FloatArray, nominal_path: FloatArray) -> tuple[floa
     return float(np.max(dist)), float(np.sqrt(np.mean(dist * dist)))
 
 
-def invariance(log: RunLog, outside: NDArray[np.bool_], margin: FloatArray, active: NDArray[np.bool_]) -> Invariance:
+def invariance(
+    log: RunLog, outside: NDArray[np.bool_], margin: FloatArray, active: NDArray[np.bool_]
+) -> Invariance:
     step_outside = outside.any(axis=1)
     any_active = log.active.any(axis=1) if log.active.size else np.zeros(len(log.t), bool)
     h_active = log.h[log.active] if log.active.size else np.zeros(0)

@@ -60,8 +60,9 @@ class PairSpec:
 
     point_index: NDArray[np.intp]  # index into the control points
     region_index: NDArray[np.intp]  # index into the human regions
-    radius: FloatArray  # r_e + r_h [m]
+    radius: FloatArray  # r_e + r_h (+ the sensing margin) as the controller uses it [m]
     v_pfl: FloatArray  # [m/s]
+    true_radius: FloatArray  # r_e + r_h as the checks use it [m]
 
 
 @dataclass(frozen=True)
@@ -151,9 +152,7 @@ class SafetyFilter:
         if P == 0:
             return self._solve_only(problem_base, lb, ub)
 
-        geo, uJ, u_drift, v_max, a_max = self.pair_bounds(
-            kin, qdot, human_position, human_velocity
-        )
+        geo, uJ, u_drift, v_max, a_max = self.pair_bounds(kin, qdot, human_position, human_velocity)
         u_a_h = np.einsum("pi,pi->p", geo.u_s, human_acceleration[pr.region_index])
 
         D = np.empty((P, s.ellipses))
@@ -243,16 +242,20 @@ class SafetyFilter:
         qdot: FloatArray,
         human_position: FloatArray,
         human_velocity: FloatArray,
+        *,
+        true_radius: bool = False,
     ) -> tuple[PairGeometry, FloatArray, FloatArray, FloatArray, FloatArray]:
         """Geometry and the bounds along u_s of every pair (eqs. 7-13).
 
         Returns (geometry, u_s^T J (P, n), u_s . Jdot qdot (P,) m/s^2, v_max (P,) m/s,
-        a_max (P,) m/s^2). Used for control (estimated human) and for checks (true human).
+        a_max (P,) m/s^2). Used for control (estimated human, radii with the sensing margin)
+        and for checks (true human, ``true_radius``).
         """
         pr = self.pairs
         ci, ri = pr.point_index, pr.region_index
+        radius = pr.true_radius if true_radius else pr.radius
         geo = pair_geometry(
-            kin.position[ci], kin.velocity[ci], human_position[ri], human_velocity[ri], pr.radius
+            kin.position[ci], kin.velocity[ci], human_position[ri], human_velocity[ri], radius
         )
         uJ = np.einsum("pi,pij->pj", geo.u_s, kin.jacobian[ci])  # (P, n)
         u_drift = np.einsum("pi,pi->p", geo.u_s, kin.drift[ci])
@@ -290,7 +293,9 @@ class SafetyFilter:
         self, base: tuple[FloatArray, FloatArray], lb: FloatArray, ub: FloatArray
     ) -> FilterResult:
         n = lb.shape[0]
-        problem = QpProblem(base[0], base[1], self.settings.lam, np.zeros((0, n)), np.zeros(0), lb, ub)
+        problem = QpProblem(
+            base[0], base[1], self.settings.lam, np.zeros((0, n)), np.zeros(0), lb, ub
+        )
         sol = self.backend.solve(problem)
         qddot = np.clip(sol.x, lb, ub) if sol.status == "optimal" else np.clip(np.zeros(n), lb, ub)
         zeros = np.zeros(0)

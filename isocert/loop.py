@@ -29,7 +29,7 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from isocert.control import RefState, Reference, nominal_acceleration
+from isocert.control import Reference, RefState, nominal_acceleration
 from isocert.filter import SafetyFilter
 from isocert.robot import RobotModel
 
@@ -45,7 +45,9 @@ SETTLE_S = 0.2
 class Plant(Protocol):
     """What executes the filter's joint accelerations."""
 
-    def step(self, q: FloatArray, qdot: FloatArray, qddot: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def step(
+        self, q: FloatArray, qdot: FloatArray, qddot: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
         """Advance one control period; returns the new (q, qdot) (rad, rad/s)."""
         ...
 
@@ -56,7 +58,9 @@ class KinematicPlant:
 
     dt: float
 
-    def step(self, q: FloatArray, qdot: FloatArray, qddot: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def step(
+        self, q: FloatArray, qdot: FloatArray, qddot: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
         qdot_next = qdot + qddot * self.dt
         return q + qdot_next * self.dt, qdot_next
 
@@ -187,7 +191,7 @@ def run(
     ref_end = spec.reference.duration_s * spec.time_scale
     final = spec.reference.final_position
     done_at: int | None = None
-    settle_steps = int(round(SETTLE_S / dt))
+    settle_steps = round(SETTLE_S / dt)
     for k in range(T):
         t = k * dt
         kin = robot.point_kinematics(q, qdot, spec.frame_ids)
@@ -207,7 +211,7 @@ def run(
             qddot = np.clip(-qdot / dt, lb, ub)
         if P:
             geo, _, _, v_max_t, a_max_t = safety.pair_bounds(
-                kin, qdot, human.true_position[k], human.true_velocity[k]
+                kin, qdot, human.true_position[k], human.true_velocity[k], true_radius=True
             )
             log.d[k], log.v_rel[k], log.v_max[k], log.a_max[k] = geo.d, geo.v, v_max_t, a_max_t
             log.h[k], log.active[k] = result.h, result.active
@@ -215,7 +219,10 @@ def run(
         log.x_ref[k] = ref.position
         log.x_nominal[k] = spec.reference.sample(t).position
         log.fallback[k], log.infeasible[k] = result.fallback, result.infeasible
-        log.outside_covering[k], log.a_max_clipped[k] = result.outside_covering, result.a_max_clipped
+        log.outside_covering[k], log.a_max_clipped[k] = (
+            result.outside_covering,
+            result.a_max_clipped,
+        )
         log.ssm_stop[k] = stop
         log.slack_max[k] = float(result.slack.max()) if result.slack.size else 0.0
         if on_step is not None:

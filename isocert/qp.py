@@ -113,7 +113,9 @@ class DaqpBackend:
         upper = np.concatenate([p.ub, np.full(C.shape[0], 1e30)])
         lower = np.concatenate([p.lb, p.lower[active]])
         sense = np.zeros(n + C.shape[0], dtype=np.int32)
-        dual = self._dual if self._dual is not None and self._dual.shape[0] == n + C.shape[0] else None
+        dual = (
+            self._dual if self._dual is not None and self._dual.shape[0] == n + C.shape[0] else None
+        )
         x, _, exitflag, info = self._daqp.solve(
             H, f, C if C.shape[0] else np.zeros((0, n)), upper, lower, sense, dual_start=dual
         )

@@ -22,7 +22,12 @@ from isocert.cell import (
     StaticMotionSpec,
     ViconMotionSpec,
 )
-from isocert.control import Reference, cartesian_reference_from_joint, cartesian_trajectory, joint_trajectory
+from isocert.control import (
+    Reference,
+    cartesian_reference_from_joint,
+    cartesian_trajectory,
+    joint_trajectory,
+)
 from isocert.covering import CoveringCache
 from isocert.errors import CellError, ModelError
 from isocert.filter import FilterSettings, PairSpec, SafetyFilter
@@ -42,6 +47,7 @@ from isocert.human import (
     samples,
     static,
 )
+from isocert.human.synthetic import REACHING_ACCELERATION_MPS2
 from isocert.loop import HumanTrack, SsmSettings
 from isocert.qp import make_backend
 
@@ -101,13 +107,13 @@ def build_reference(cell: Cell, frame_ids: tuple[int, ...], task_point: int) -> 
         zeros = np.zeros(robot.n)
 
         def fk(q: FloatArray) -> FloatArray:
-            return robot.point_kinematics(q, zeros, [fid]).position[0]
+            return np.asarray(robot.point_kinematics(q, zeros, [fid]).position[0])
 
         def jac(q: FloatArray) -> FloatArray:
-            return robot.point_kinematics(q, zeros, [fid]).jacobian[0]
+            return np.asarray(robot.point_kinematics(q, zeros, [fid]).jacobian[0])
 
         def drift(q: FloatArray, qd: FloatArray) -> FloatArray:
-            return robot.point_kinematics(q, qd, [fid]).drift[0]
+            return np.asarray(robot.point_kinematics(q, qd, [fid]).drift[0])
 
         return cartesian_reference_from_joint(traj, fk, jac, drift)
     except ModelError as exc:
@@ -127,7 +133,9 @@ def motion_source(cell: Cell, seed: int) -> MotionSource:
             return _recorded(m, base, ids)
         unknown = sorted(set(m.offsets) - set(ids))
         if unknown:
-            raise CellError(file, "human.motion.offsets", f"region ids of the cell ({ids}); unknown {unknown}")
+            raise CellError(
+                file, "human.motion.offsets", f"region ids of the cell ({ids}); unknown {unknown}"
+            )
         points = {i: m.offsets.get(i, [0.0, 0.0, 0.0]) for i in ids}
         if isinstance(m, StaticMotionSpec):
             return static(m.position, points=points)
@@ -139,25 +147,29 @@ def motion_source(cell: Cell, seed: int) -> MotionSource:
         if isinstance(m, PeriodicMotionSpec):
             return periodic(m.center, m.amplitude, m.period, m.phase, points=points)
         if isinstance(m, RandomReachingSpec):
-            kwargs = {} if m.a_max is None else {"a_max": m.a_max}
             return random_reaching(
                 m.box_min, m.box_max, v_max=m.v_max, seed=seed if m.seed is None else m.seed,
-                points=points, **kwargs,
+                points=points, a_max=REACHING_ACCELERATION_MPS2 if m.a_max is None else m.a_max,
             )  # fmt: skip
     except ModelError as exc:
         raise CellError(file, "human.motion", str(exc)) from None
     raise CellError(file, "human.motion.type", "a known motion type")  # unreachable by schema
 
 
-def _recorded(m: ViconMotionSpec | BvhMotionSpec | CsvMotionSpec, base: Path, ids: list[str]) -> MotionSource:
+def _recorded(
+    m: ViconMotionSpec | BvhMotionSpec | CsvMotionSpec, base: Path, ids: list[str]
+) -> MotionSource:
     path = (base / m.file).resolve()
     if isinstance(m, ViconMotionSpec):
         take, mapping = read_vicon_csv(path), m.segments
     elif isinstance(m, BvhMotionSpec):
-        take, mapping = read_bvh(path, unit=m.unit), m.segments
+        take = read_bvh(path, unit=m.unit, euler=m.euler, rotation_order=m.rotation_order)
+        mapping = m.segments
     else:
         cols = {k: (v[0], v[1], v[2]) for k, v in m.columns.items()}
-        take = read_generic_csv(path, columns=cols, time_column=m.time_column, rate_hz=m.rate_hz, unit=m.unit)
+        take = read_generic_csv(
+            path, columns=cols, time_column=m.time_column, rate_hz=m.rate_hz, unit=m.unit
+        )
         mapping = {k: k for k in m.columns}
     missing = sorted(set(ids) - set(mapping))
     if missing:
@@ -181,7 +193,9 @@ def human_motion(cell: Cell, duration_s: float, seed: int) -> tuple[HumanSamples
     try:
         truth = samples(source, duration_s, dt)
         s = cell.spec.human.sensing
-        seen = estimate(truth, rate_hz=s.rate_hz, noise_std_m=s.noise_std, latency_s=s.latency, seed=seed)
+        seen = estimate(
+            truth, rate_hz=s.rate_hz, noise_std_m=s.noise_std, latency_s=s.latency, seed=seed
+        )
     except ModelError as exc:
         raise CellError(str(cell.path), "human", str(exc)) from None
     return truth, seen
@@ -206,10 +220,14 @@ def pair_spec(cell: Cell) -> PairSpec:
     point_index = np.repeat(np.arange(C), R)
     region_index = np.tile(np.arange(R), C)
     radius = np.array(
-        [cell.control_points[c].radius_m + cell.regions[r].radius_m for c, r in zip(point_index, region_index, strict=True)]
+        [
+            cell.control_points[c].radius_m + cell.regions[r].radius_m
+            for c, r in zip(point_index, region_index, strict=True)
+        ]
     )
     v_pfl = np.array([cell.regions[r].limits.v_pfl_m_s for r in region_index])
-    return PairSpec(point_index, region_index, radius, v_pfl)
+    margin = cell.spec.human.sensing.margin
+    return PairSpec(point_index, region_index, radius + margin, v_pfl, radius)
 
 
 def filter_settings(cell: Cell, gamma: float, *, enabled: bool) -> FilterSettings:
@@ -240,7 +258,14 @@ def make_filter(
         raise CellError("--solver", "", str(exc)) from None
     r = cell.robot
     return SafetyFilter(
-        pair_spec(cell), cell.qdot_max, cell.qddot_max, r.q_lower, r.q_upper, backend, settings, cache
+        pair_spec(cell),
+        cell.qdot_max,
+        cell.qddot_max,
+        r.q_lower,
+        r.q_upper,
+        backend,
+        settings,
+        cache,
     )
 
 

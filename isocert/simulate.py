@@ -22,10 +22,10 @@ import numpy as np
 from isocert import __version__
 from isocert.build import Cell
 from isocert.checks import (
+    SUSTAINED_CONTACT_S,
     Contact,
     Invariance,
     RegionOutcome,
-    SUSTAINED_CONTACT_S,
     contacts,
     invariance,
     path_deviation,
@@ -211,7 +211,9 @@ def simulate_cell(
         t0 = time.perf_counter()
         log = run(spec, safety, track, plant_factory(cell), progress=progress)
         wall = time.perf_counter() - t0
-        results.append(_evaluate(cell, name, method, gamma, log, safety, mu, nominal_path, wall, scale))
+        results.append(
+            _evaluate(cell, name, method, gamma, log, safety, mu, nominal_path, wall, scale)
+        )
     return SimulationResult(
         cell=cell,
         runs=tuple(results),
@@ -278,7 +280,9 @@ def _evaluate(
 def write_results(result: SimulationResult, out: Path) -> list[Path]:
     """Write results.json and <run>/timeseries.csv under ``out``, each atomically."""
     out.mkdir(parents=True, exist_ok=True)
-    written = [_atomic_write(out / "results.json", json.dumps(result.to_json(), indent=2, allow_nan=False))]
+    written = [
+        _atomic_write(out / "results.json", json.dumps(result.to_json(), indent=2, allow_nan=False))
+    ]
     pairs = result.cell.pair_names
     joints = result.cell.robot.joint_names
     for r in result.runs:
@@ -288,12 +292,19 @@ def write_results(result: SimulationResult, out: Path) -> list[Path]:
     return written
 
 
-def _write_timeseries(path: Path, r: RunResult, pairs: Sequence[str], joints: Sequence[str]) -> Path:
+def _write_timeseries(
+    path: Path, r: RunResult, pairs: Sequence[str], joints: Sequence[str]
+) -> Path:
     log = r.log
-    header = ["t"] + [f"q.{j}" for j in joints] + [f"qdot.{j}" for j in joints] + ["x_e.x", "x_e.y", "x_e.z"]
+    header = (
+        ["t"]
+        + [f"q.{j}" for j in joints]
+        + [f"qdot.{j}" for j in joints]
+        + ["x_e.x", "x_e.y", "x_e.z"]
+    )
     header += ["x_ref.x", "x_ref.y", "x_ref.z", "x_nom.x", "x_nom.y", "x_nom.z"]
-    for p in pairs:
-        header += [f"{p}.{k}" for k in ("d", "v_rel", "h", "v_pfl", "v_max", "a_max", "active")]
+    for pair in pairs:
+        header += [f"{pair}.{k}" for k in ("d", "v_rel", "h", "v_pfl", "v_max", "a_max", "active")]
     header += ["fallback", "infeasible", "outside_covering", "ssm_stop"]
     T, P = log.d.shape
     cols = [log.t[:, None], log.q, log.qdot, log.x_task, log.x_ref, log.x_nominal]

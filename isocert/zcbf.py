@@ -115,7 +115,7 @@ class CbfRows:
     Attributes:
         h: barrier value (P,).
         beta: drift part of dh/dt [1/s] (P,).
-        phi: input part of dh/dt, (P, n_joints) [s per rad/s^2 ... 1/s per unit qddot].
+        phi: input part of dh/dt, (P, n_joints) [s/rad]: phi qddot is in 1/s.
         lower: -beta - gamma h (P,).
         inside: h > 0 (P,) bool.
     """
@@ -151,4 +151,5 @@ def relative_acceleration(
 ) -> FloatArray:
     """dv_rel/dt of eq. 20 [m/s^2] (P,): u_s . (a_e - a_h) + (|dv|^2 - v^2) / rho."""
     g = geometry
-    return u_a_e - u_a_h + (np.einsum("pi,pi->p", g.dv, g.dv) - g.v * g.v) / g.rho
+    out: FloatArray = u_a_e - u_a_h + (np.einsum("pi,pi->p", g.dv, g.dv) - g.v * g.v) / g.rho
+    return out

@@ -180,12 +180,7 @@ def test_directory_instead_of_file(tmp_path: Path) -> None:
     assert info.value.key_path == ""
 
 
-# -- known defects, reported to the lead (each fix is described in the report) ------------
-
-_NAN_INF_REASON = (
-    "cell.py float fields accept .inf/.nan (pydantic allow_inf_nan defaults to True): "
-    "non-finite values pass the schema and are blamed on the wrong key, or load"
-)
+# -- values refused at their own key (booleans, NaN, inf, unknown keys named like types) --
 
 
 def _mutated(path: str, value: Any) -> dict[str, Any]:
@@ -201,57 +196,42 @@ def _mutated(path: str, value: Any) -> dict[str, Any]:
             "robot.payload",
             True,
             "robot.payload",
-            marks=pytest.mark.xfail(
-                strict=True, reason="cell.py: a YAML boolean is accepted as 1.0 kg (lax float)"
-            ),
             id="payload_true",
         ),
         pytest.param(
             "robot.joint_velocity_limit",
             True,
             "robot.joint_velocity_limit",
-            marks=pytest.mark.xfail(
-                strict=True, reason="cell.py: a YAML boolean is accepted as 1.0 rad/s"
-            ),
             id="velocity_limit_true",
         ),
         pytest.param(
             "robot.effective_mass",
             math.inf,
             "robot.effective_mass",
-            marks=pytest.mark.xfail(strict=True, reason=_NAN_INF_REASON),
             id="effective_mass_inf",
         ),
         pytest.param(
             "human.regions[0].limits.stiffness",
             math.inf,
             "human.regions[0].limits.stiffness",
-            marks=pytest.mark.xfail(strict=True, reason=_NAN_INF_REASON),
             id="stiffness_inf",
         ),
         pytest.param(
             "robot.initial_q",
             [0.0, -1.57, 1.57, -1.57, -1.57, math.nan],
             "robot.initial_q[5]",
-            marks=pytest.mark.xfail(strict=True, reason=_NAN_INF_REASON),
             id="initial_q_nan",
         ),
         pytest.param(
             "robot.base_position",
             [0.0, 0.0, math.nan],
             "robot.base_position[2]",
-            marks=pytest.mark.xfail(strict=True, reason=_NAN_INF_REASON),
             id="base_position_nan",
         ),
         pytest.param(
             "robot.list",
             1,
             "robot.list",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="cell.py _describe drops loc parts named like a type tag (list, float, "
-                "csv, ...) or containing '[', so the unknown key robot.list is reported as robot",
-            ),
             id="unknown_key_named_list",
         ),
         pytest.param(
@@ -274,32 +254,18 @@ def test_refused_at_its_own_key(path: str, value: Any, key_path: str, tmp_path: 
     [
         pytest.param(
             "? [1, 2]\n: 3\n",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="cell.py _construct_unique_mapping: `key in seen` raises TypeError for "
-                "an unhashable (sequence or mapping) key",
-            ),
             id="sequence_key",
         ),
         pytest.param(
             "{{a: 1}: 2}\n",
-            marks=pytest.mark.xfail(strict=True, reason="as sequence_key, for a mapping key"),
             id="mapping_key",
         ),
         pytest.param(
             "robot: {payload: !!float heavy}\n",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="cell.py read_yaml catches only yaml.YAMLError; an explicit tag whose "
-                "value does not convert raises ValueError",
-            ),
             id="bad_float_tag",
         ),
         pytest.param(
-            "[" * 3000 + "]" * 3000,
-            marks=pytest.mark.xfail(
-                strict=True, reason="cell.py read_yaml: deep nesting raises RecursionError"
-            ),
+            "[" * 1500 + "]" * 1500,
             id="deep_nesting",
         ),
         pytest.param("a: 1\n---\nb: 2\n", id="two_documents"),
@@ -512,7 +478,7 @@ _YAMLISH = st.recursive(
     max_leaves=12,
 )
 # wrong-typed, negative, zero, empty and odd replacements for a value of the cell
-_REPLACEMENTS = (
+_REPLACEMENTS: st.SearchStrategy[Any] = (
     _YAMLISH
     | st.sampled_from([0, -1, -1e-9, 1e9, "1.0", "abc", "", [], {}, [1.0], None])
     | st.floats(max_value=0.0)

@@ -108,36 +108,30 @@ def _ellipses(ax: Axes, cov: Covering, **kw: Any) -> None:
 
 
 def figure_covering(p: SafeSetParams, cov: Covering, folder: Path) -> tuple[Path, Path]:
-    """Paper Fig. 3: the ellipse covering over S, with a zoom on the contact corner."""
+    """Paper Fig. 3: the ellipse covering over S, and a zoom on the band next to the person."""
     from isocert.covering import coverage, outside_points
 
-    fig = _figure((9.0, 5.2))
-    ax = fig.add_subplot()
+    fig = _figure((11.0, 5.0))
+    ax, zoom = fig.subplots(1, 2, width_ratios=(1.7, 1.0))
     d_hi = max(float(np.max(cov.D + cov.a)), p.d_max) * 1.03
     v_hi = max(float(np.max(cov.V + cov.b)), p.v_up) * 1.03
     v_lo = -1.1 * max(p.v_cap, p.v_pfl)
-    _draw_set(ax, p, d_hi, v_lo, bounds=False)
-    _ellipses(ax, cov, color=COLORS["curve"], lw=0.6, alpha=0.8)
+    for axis, right in ((ax, d_hi), (zoom, 0.12 * p.d_max)):
+        _draw_set(axis, p, right, v_lo, bounds=False)
+        _ellipses(axis, cov, color=COLORS["curve"], lw=0.6, alpha=0.8)
     ax.set_ylim(v_lo, v_hi)
-    cvg = coverage(cov, p)
-    bad = outside_points(cov, p)
-    ax.set_title(
-        f"Ellipse covering of S, n = {cov.n}: coverage {100 * cvg:.2f} %, "
-        f"{bad} boundary samples outside the real edges (paper Fig. 3)\n{_describe(p)}",
-        fontsize=9,
-    )
     ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
-    # Zoom: next to the person the active band is thin (d_q = v_PFL^2 / 2 a_max).
-    zd = 0.12 * p.d_max
-    ins = ax.inset_axes((0.58, 0.08, 0.38, 0.42))
-    _draw_set(ins, p, zd, v_lo, bounds=False)
-    _ellipses(ins, cov, color=COLORS["curve"], lw=0.6, alpha=0.8)
-    zv = float(braking_bound(zd, p))
-    ins.set_ylim(-1.15 * zv, 0.6 * zv + 0.05 * p.v_up)
-    ins.set_xlabel("")
-    ins.set_ylabel("")
-    ins.tick_params(labelsize=7)
-    ins.set_title("near contact", fontsize=8)
+    ax.set_title("whole covering (ellipses may overhang the artificial edges)", fontsize=9)
+    # Next to the person the active band is thin: d_q = v_PFL^2 / (2 a_max) for v* = 0.
+    zv = float(braking_bound(0.12 * p.d_max, p))
+    zoom.set_ylim(-1.15 * zv, 0.6 * zv + 0.05 * p.v_up)
+    zoom.set_title("zoom near contact", fontsize=9)
+    fig.suptitle(
+        f"Ellipse covering of S, n = {cov.n}: coverage {100 * coverage(cov, p):.2f} %, "
+        f"{outside_points(cov, p)} boundary samples outside the real edges (paper Fig. 3)"
+        f"\n{_describe(p)}",
+        fontsize=9.5,
+    )
     return _save(fig, folder, "fig3_covering")
 
 

@@ -1,0 +1,203 @@
+"""The safe set S (math.md section 4): bounds, validation, degenerate inputs, braking physics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad, solve_ivp
+
+from isocert.errors import ModelError
+from isocert.safeset import (
+    A_FLOOR,
+    D_MAX_FACTOR,
+    W_FLOOR,
+    braking_bound,
+    in_safe_set,
+    make_safe_set,
+    safe_set_area,
+    safe_set_margin,
+)
+
+V_PFL, V_MAX, A_MAX = 0.2324, 1.5, 30.0  # paper Table I region, UR5-like bounds
+
+
+def test_defaults_and_caps() -> None:
+    p = make_safe_set(V_PFL, V_MAX, A_MAX)
+    assert p.v_cap == V_MAX and p.v_up == V_MAX
+    assert p.d_max == pytest.approx(D_MAX_FACTOR * V_MAX**2 / (2 * A_MAX), rel=1e-15)
+    assert p.d_cap == pytest.approx(V_MAX**2 / (2 * A_MAX), rel=1e-15)
+    assert not p.a_max_clipped and not p.d_max_raised
+    e = make_safe_set(V_PFL, V_MAX, A_MAX, kind="extended", v_h_max=1.6)
+    assert e.v_cap == pytest.approx(3.1) and e.v_norm == pytest.approx(3.1)
+    assert e.d_max == pytest.approx(D_MAX_FACTOR * 3.1**2 / (2 * A_MAX))  # grown to match
+    assert float(braking_bound(10.0, e)) == pytest.approx(3.1)
+
+
+def test_braking_bound_paper_values() -> None:
+    p = make_safe_set(V_PFL, V_MAX, A_MAX)
+    d_q = V_PFL**2 / (2 * A_MAX)
+    d = np.array([0.0, 0.5 * d_q, d_q, 0.01, 1.0 / 60.0, p.d_cap, 2 * p.d_cap])
+    expected = [V_PFL, V_PFL, V_PFL, math.sqrt(0.6), 1.0, V_MAX, V_MAX]
+    np.testing.assert_allclose(braking_bound(d, p), expected, rtol=1e-12)
+    assert braking_bound(np.zeros((2, 3)), p).shape == (2, 3)
+    assert float(braking_bound(-1.0, p)) == pytest.approx(V_PFL)  # penetration: B(0)
+
+
+def test_braking_bound_kinematic_values() -> None:
+    vs = 0.1
+    p = make_safe_set(V_PFL, V_MAX, A_MAX, braking="kinematic", v_star=vs)
+    d = np.array([0.0, 0.002, 0.02, 1.0])
+    c = np.sqrt(vs**2 + 2 * A_MAX * d)
+    np.testing.assert_allclose(braking_bound(d, p), np.clip(c, V_PFL, V_MAX), rtol=1e-12)
+    assert p.d_cap == pytest.approx((V_MAX**2 - vs**2) / (2 * A_MAX))
+    assert float(braking_bound(p.d_cap, p)) == pytest.approx(V_MAX, rel=1e-12)
+    top = make_safe_set(V_PFL, V_MAX, A_MAX, braking="kinematic", v_star=V_PFL)
+    assert float(braking_bound(0.0, top)) == pytest.approx(V_PFL)
+
+
+def test_paper_curve_with_v_star_is_refused() -> None:
+    with pytest.raises(ModelError, match="kinematic"):
+        make_safe_set(V_PFL, V_MAX, A_MAX, braking="paper", v_star=0.1)
+    with pytest.raises(ModelError, match="exceeds v_PFL"):
+        make_safe_set(V_PFL, V_MAX, A_MAX, braking="kinematic", v_star=0.3)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"v_pfl": -0.1}, "negative"),
+        ({"v_max": float("nan")}, "finite"),
+        ({"a_max": float("inf")}, "finite"),
+        ({"v_h_max": -1.0}, "negative"),
+        ({"v_up": 0.0}, "v_up"),
+        ({"d_max": float("nan")}, "finite"),
+        ({"braking": "linear"}, "braking"),
+        ({"kind": "huge"}, "kind"),
+        ({"a_min": 0.0}, "a_min"),
+    ],
+)
+def test_invalid_inputs_raise(kwargs: dict[str, object], message: str) -> None:
+    args: dict[str, object] = {"v_pfl": V_PFL, "v_max": V_MAX, "a_max": A_MAX} | kwargs
+    with pytest.raises(ModelError, match=message):
+        make_safe_set(**args)  # type: ignore[arg-type]
+
+
+def test_short_d_max_is_raised_and_flagged() -> None:
+    p = make_safe_set(V_PFL, V_MAX, A_MAX, d_max=0.01)
+    assert p.d_max_raised and p.d_max == p.d_cap
+    assert bool(in_safe_set(p.d_max, -V_MAX, p))  # full speed at d_max is inside S
+    q = make_safe_set(V_PFL, V_MAX, A_MAX, d_max=0.2)
+    assert not q.d_max_raised and q.d_max == 0.2
+
+
+@pytest.mark.parametrize("a_max", [0.0, -12.0, 1e-9])
+def test_nonpositive_a_max_is_clipped_safely(a_max: float) -> None:
+    p = make_safe_set(V_PFL, V_MAX, a_max)
+    assert p.a_max_clipped and p.a_max == A_FLOOR
+    d = np.linspace(0.0, 0.5, 1001)
+    B = braking_bound(d, p)
+    assert np.all(np.isfinite(B))
+    # With no braking capability the set is |v| <= v_PFL near the person (within 1 mm/s).
+    assert float(B.max()) <= V_PFL + 1e-3
+    assert math.isfinite(safe_set_area(p)) and math.isfinite(p.d_max)
+    assert np.all(np.isfinite(safe_set_margin(d, -0.1, p)))
+    assert not bool(in_safe_set(0.3, -V_PFL - 0.01, p))
+
+
+def test_tiny_v_max_divides_by_nothing() -> None:
+    p = make_safe_set(V_PFL, 0.0, A_MAX)
+    assert p.v_norm == V_PFL  # the set is the band v >= -v_PFL
+    np.testing.assert_allclose(braking_bound([0.0, 1e-3, 1.0], p), V_PFL)
+    z = make_safe_set(0.0, 0.0, A_MAX)  # head region, robot cannot move along u_s
+    assert z.v_norm == W_FLOOR and z.d_brake > 0.0
+    assert np.all(braking_bound([0.0, 1.0], z) == 0.0)
+    for q in (p, z):
+        values = [q.d_brake, q.d_max, safe_set_area(q), float(safe_set_margin(0.0, 0.0, q))]
+        assert all(math.isfinite(x) for x in values)
+    assert not bool(in_safe_set(1e-15, -1e-3, z))
+
+
+def test_in_safe_set_edges() -> None:
+    p = make_safe_set(V_PFL, V_MAX, A_MAX)
+    d = np.array([0.0, -1e-9, 0.01, 0.01, p.d_max, p.d_max * 1.01, 0.02, np.nan])
+    v = np.array([-V_PFL, 0.0, -math.sqrt(0.6), -math.sqrt(0.6) - 1e-6, 0.0, 0.0, 1.6, 0.0])
+    expected = [True, False, True, False, True, False, False, False]
+    assert in_safe_set(d, v, p).tolist() == expected
+
+
+def test_margin_sign_and_zero_on_real_edges() -> None:
+    p = make_safe_set(V_PFL, V_MAX, A_MAX, braking="kinematic", v_star=0.1)
+    d = np.linspace(0.0, p.d_max, 50)
+    np.testing.assert_allclose(safe_set_margin(d, -braking_bound(d, p), p), 0.0, atol=1e-15)
+    assert float(safe_set_margin(0.0, 0.5, p)) == 0.0  # on the wall d = 0
+    assert float(safe_set_margin(0.01, 0.0, p)) > 0.0
+    assert float(safe_set_margin(-0.001, 0.0, p)) < 0.0
+    assert float(safe_set_margin(0.01, -1.4, p)) < 0.0
+    with pytest.raises(ModelError):
+        safe_set_margin(np.nan, 0.0, p)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"braking": "kinematic", "v_star": 0.2324},
+        {"braking": "kinematic", "v_star": 0.05},
+        {"kind": "extended", "v_h_max": 1.6},
+        {"v_pfl": 2.0},
+        {"v_pfl": 0.0},
+        {"d_max": 0.2, "v_up": 0.4},
+    ],
+)
+def test_area_matches_quadrature(kwargs: dict[str, object]) -> None:
+    args: dict[str, object] = {"v_pfl": V_PFL, "v_max": V_MAX, "a_max": A_MAX} | kwargs
+    p = make_safe_set(**args)  # type: ignore[arg-type]
+    points = [p.d_cap, p.v_pfl**2 / (2 * p.a_max)]
+    inner = [x for x in points if 0 < x < p.d_max]
+    ref, _ = quad(
+        lambda x: p.v_up + float(braking_bound(x, p)), 0.0, p.d_max, points=inner, limit=200
+    )
+    assert safe_set_area(p) == pytest.approx(ref, rel=1e-9)
+
+
+def _contact_speed(v0: float, d0: float, a: float) -> float:
+    """Brake at +a from (d0, -v0) with d' = v, v' = a; speed |v| when d reaches 0 (0 if the
+    robot stops first)."""
+
+    def hit(_t: float, y: np.ndarray) -> float:
+        return float(y[0])
+
+    def stop(_t: float, y: np.ndarray) -> float:
+        return float(y[1])
+
+    hit.terminal = True  # type: ignore[attr-defined]
+    stop.terminal = True  # type: ignore[attr-defined]
+    sol = solve_ivp(lambda _t, y: [y[1], a], (0.0, 10.0), [d0, -v0], events=(hit, stop),
+                    rtol=1e-11, atol=1e-13, max_step=1e-3)  # fmt: skip
+    if sol.t_events[0].size:
+        return float(-sol.y_events[0][0][1])
+    return 0.0
+
+
+@pytest.mark.parametrize("frac", [0.0, 0.5, 1.0])
+def test_kinematic_curve_brakes_to_at_most_v_pfl(frac: float) -> None:
+    p = make_safe_set(V_PFL, V_MAX, A_MAX, braking="kinematic", v_star=frac * V_PFL)
+    for d0 in np.linspace(0.0, p.d_max, 23)[1:]:
+        v0 = float(braking_bound(d0, p))
+        assert _contact_speed(v0, d0, p.a_max) <= V_PFL * (1 + 1e-6)
+    # On the curve itself the contact speed is v* exactly: the bound is tight.
+    d0 = 0.5 * p.d_cap
+    expected = max(frac * V_PFL, 0.0)
+    if float(braking_bound(d0, p)) > V_PFL:
+        assert _contact_speed(float(braking_bound(d0, p)), d0, A_MAX) == pytest.approx(
+            expected, abs=1e-6
+        )
+
+
+def test_printed_curve_with_v_star_reaches_contact_too_fast() -> None:
+    """Why 'paper' with v* > 0 is refused: on c(d) = v* + sqrt(2 a d) contact is > v_PFL."""
+    vs, d0 = 0.8 * V_PFL, 0.02
+    v0 = vs + math.sqrt(2 * A_MAX * d0)
+    assert _contact_speed(v0, d0, A_MAX) > 1.5 * V_PFL
