@@ -150,7 +150,9 @@ def _initial_human(cell: Cell) -> tuple[np.ndarray | None, str]:
     return pos[order], "human.motion at t = 0"
 
 
-def analyze_cell(cell: Cell, *, cache: CoveringCache | None = None) -> AnalysisResult:
+def analyze_cell(
+    cell: Cell, *, cache: CoveringCache | None = None, nominal: bool = True
+) -> AnalysisResult:
     """Safe set and covering of every pair at the initial configuration, and the nominal walk."""
     cache = cache or CoveringCache(cell.spec.safety.ellipses)
     frame_ids, _ = task_frame_index(cell)
@@ -184,8 +186,8 @@ def analyze_cell(cell: Cell, *, cache: CoveringCache | None = None) -> AnalysisR
                 name, params, cov, coverage(cov, params), outside_points(cov, params), source, m_u
             )
         )
-    nominal = _nominal_profile(cell, cache, human0) if cell.spec.task is not None else None
-    return AnalysisResult(cell, tuple(out), nominal, cache.build_seconds)
+    walk = _nominal_profile(cell, cache, human0) if nominal and cell.spec.task else None
+    return AnalysisResult(cell, tuple(out), walk, cache.build_seconds)
 
 
 def _nominal_profile(cell: Cell, cache: CoveringCache, human0: np.ndarray | None) -> NominalProfile:

@@ -121,7 +121,8 @@ def contacts(log: RunLog, reduced_mass: FloatArray) -> list[Contact]:
             lo = max(start - 1, 0)
             speed = float(np.max(np.maximum(-log.v_rel[lo:stop, p], 0.0)))
             energy = 0.5 * float(reduced_mass[p]) * speed * speed
-            events.append(Contact(p, float(log.t[start]), (stop - start) * dt, speed, energy))
+            duration = float((stop - start) * dt)
+            events.append(Contact(p, float(log.t[start]), duration, speed, energy))
     return events
 
 

@@ -50,7 +50,9 @@ def _run(action: Callable[[], T]) -> T:
     try:
         return action()
     except IsocertError as exc:
-        err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+        err_console.print(
+            f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True
+        )
         raise typer.Exit(EXIT_USAGE) from None
 
 
@@ -147,6 +149,162 @@ def analyze(
     )
     _print_coverings(result.to_json())
     console.print(f"wrote {len(written)} file(s) to {out}/ (analysis.json and figures)")
+
+
+@app.command(
+    context_settings={"allow_extra_args": True, "ignore_unknown_options": False},
+)
+def simulate(
+    ctx: typer.Context,
+    cell: Annotated[
+        Path,
+        typer.Argument(help="Cell file (YAML); default: cell.yaml in the working directory."),
+    ] = Path("cell.yaml"),
+    gamma: Annotated[
+        list[float] | None,
+        typer.Option(
+            "--gamma",
+            help="ZCBF gains gamma [1/s], space-separated: --gamma 1 15. Default: the cell's.",
+        ),
+    ] = None,
+    out: Annotated[
+        Path, typer.Option("--out", help="Output folder for results.json and time series.")
+    ] = Path("reports"),
+    solver: Annotated[
+        str, typer.Option("--solver", help="QP back end: daqp (fast, default) or cvxpy.")
+    ] = "daqp",
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="Seed of every random source; default sim.seed.")
+    ] = None,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Horizon of every run, s.")
+    ] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Run the task against the human motion: nominal, PFL-conservative, SSM and ZCBF per gamma."""
+    from isocert.analysis import analyze_cell, write_analysis
+    from isocert.build import load_cell
+    from isocert.covering import CoveringCache
+    from isocert.simulate import planned_runs, write_results
+
+    gammas = _gammas(gamma, ctx.args)
+    if not cell.exists():
+        hint = (
+            " (no cell.yaml here: pass a cell file, or `isocert init`)"
+            if cell == Path("cell.yaml")
+            else ""
+        )
+        err_console.print(f"[bold red]error:[/] {escape(str(cell))}: file not found{hint}")
+        raise typer.Exit(EXIT_USAGE)
+    loaded = _run(lambda: load_cell(cell))
+    plan = planned_runs(loaded, gammas)
+    cache = CoveringCache(loaded.spec.safety.ellipses)
+    analysis = _run(lambda: analyze_cell(loaded, cache=cache, nominal=False))
+    result = _run(
+        lambda: _simulate_with_progress(loaded, gammas, solver, seed, duration, len(plan), cache)
+    )
+    _run(lambda: write_analysis(analysis, out))
+    _run(lambda: write_results(result, out, _meta()))
+    if as_json:
+        _print_json(result.to_json())
+        return
+    _print_runs(result.to_json())
+    console.print(f"wrote results.json and {len(result.runs)} time series to {out}/")
+
+
+def _meta() -> dict[str, Any]:
+    """When and how the results were made (kept out of the library: it is the CLI's)."""
+    from datetime import UTC, datetime
+
+    return {
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "command": " ".join(["isocert", *sys.argv[1:]]),
+    }
+
+
+def _gammas(values: list[float] | None, extra: list[str]) -> list[float] | None:
+    """--gamma 1 15: click takes the first value; the rest arrive as extra arguments."""
+    if values is None and not extra:
+        return None
+    out = list(values or [])
+    for word in extra:
+        try:
+            out.append(float(word))
+        except ValueError:
+            err_console.print(
+                f"[bold red]error:[/] unexpected argument {escape(word)!r}; --gamma takes numbers"
+            )
+            raise typer.Exit(EXIT_USAGE) from None
+    if any(g <= 0 for g in out):
+        err_console.print("[bold red]error:[/] --gamma values must be > 0 (1/s)")
+        raise typer.Exit(EXIT_USAGE)
+    return out
+
+
+def _simulate_with_progress(
+    cell: Any,
+    gammas: list[float] | None,
+    solver: str,
+    seed: int | None,
+    duration: float | None,
+    runs: int,
+    cache: Any,
+) -> Any:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from isocert.simulate import simulate_cell
+
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:.0f}/{task.total:.0f} steps"),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=False,
+    ) as bar:
+        current: list[Any] = []
+
+        def start(name: str, steps: int) -> None:
+            if current:
+                bar.update(current[-1], completed=bar.tasks[-1].total)
+            current.append(bar.add_task(f"{name} ({len(current) + 1}/{runs})", total=steps))
+
+        def advance(k: int) -> None:
+            bar.update(current[-1], completed=k)
+
+        result = simulate_cell(
+            cell,
+            gammas=gammas,
+            solver=solver,
+            seed=seed,
+            duration_s=duration,
+            on_run_start=start,
+            progress=advance,
+            cache=cache,
+        )  # fmt: skip
+        if current:
+            bar.update(current[-1], completed=bar.tasks[-1].total)
+    return result
+
+
+def _print_runs(data: dict[str, Any]) -> None:
+    table = Table(title="Runs (same human motion, same cycle-time definition)")
+    for col in (
+        "run", "cycle [s]", "min d [m]", "dev max [m]", "contacts", "worst E/E_max",
+        "outside S", "outside cov.", "infeasible", "fallback",
+    ):  # fmt: skip
+        table.add_column(col, justify="left" if col == "run" else "right")
+    for r in data["runs"]:
+        inv = r["invariance"]
+        ratio = max((x["energy_ratio"] for x in r["regions"]), default=0.0)
+        cycle = "not completed" if r["cycle_time_s"] is None else f"{r['cycle_time_s']:.3f}"
+        table.add_row(
+            r["name"], cycle, f"{r['min_distance_m']:.4f}", f"{r['path_deviation_m']['max']:.4f}",
+            str(r["contacts"]), f"{ratio:.2f}", str(inv["steps_outside_safe_set"]),
+            str(inv["steps_outside_covering"]), str(inv["infeasible_steps"]),
+            str(inv["fallback_steps"]),
+        )  # fmt: skip
+    console.print(table)
 
 
 def _print_body_regions(rows: Sequence[dict[str, Any]]) -> None:

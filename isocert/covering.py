@@ -359,7 +359,7 @@ def _outside_real_edges(d: FloatArray, v: FloatArray, p: SafeSetParams) -> NDArr
 class _Samples(NamedTuple):
     d: F32Array
     v: F32Array
-    w: FloatArray  # area weights (sum = sampled area)
+    w: F32Array  # area weights (sum = sampled area)
 
 
 def _samples(g: _Geom, shape: Shape, n_t: int = 130, n_v: int = 110) -> _Samples:
@@ -378,7 +378,7 @@ def _samples(g: _Geom, shape: Shape, n_t: int = 130, n_v: int = 110) -> _Samples
     v2 = lo[:, None] + H[:, None] * (tau * tau)[None, :]
     w2 = (2.0 * L * t / n_t)[:, None] * (2.0 * H[:, None] * tau[None, :] / n_v)
     f32 = np.float32
-    return _Samples(d2.ravel().astype(f32), v2.ravel().astype(f32), w2.ravel())
+    return _Samples(d2.ravel().astype(f32), v2.ravel().astype(f32), w2.ravel().astype(f32))
 
 
 def _members(
@@ -396,6 +396,21 @@ def _members(
     y *= y
     x += y
     out: NDArray[np.bool_] = x < 1.0
+    return out
+
+
+def _gains(
+    D: FloatArray,
+    V: FloatArray,
+    a: FloatArray,
+    b: FloatArray,
+    d: F32Array,
+    v: F32Array,
+    w: F32Array,
+) -> NDArray[np.float32]:
+    """(k,) sampled area each of k ellipses covers. einsum, not a BLAS matmul: on a busy
+    two-core machine a threaded BLAS makes this small product ~50x slower."""
+    out: NDArray[np.float32] = np.einsum("ij,j->i", _members(D, V, a, b, d, v), w)
     return out
 
 
@@ -424,7 +439,11 @@ def _pool(g: _Geom, shape: Shape) -> _Ell:
         Vs.append(-g.q + max(g.q, 1e-2) * np.array([0.1, 0.3, 0.6]))
     D1 = np.concatenate(Ds)
     V1 = np.concatenate(Vs)
-    rhos = 2.0 ** np.linspace(-5.0, 4.0, _POOL[2])
+    # Aspects a/b from 1/32 to 16 for the default domain (1.5 x 2); a domain of another
+    # aspect (user d_max or v_up) widens the range so that its far region fits too.
+    skew = math.log2(shape.d_max / (shape.v_up + g.r) / 0.75)
+    lo, hi = min(-5.0, -5.0 + skew), max(4.0, 4.0 + skew)
+    rhos = 2.0 ** np.linspace(lo, hi, _POOL[2] + math.ceil((hi - lo - 9.0) / 1.3))
     D3, V3, R3 = np.meshgrid(D1, V1, rhos, indexing="ij")
     ell = _fit(g, D3.ravel(), V3.ravel(), R3.ravel())
     keep = ell.b > 1e-6
@@ -448,7 +467,7 @@ def _greedy(pool: _Ell, smp: _Samples, n: int, chosen: list[int]) -> None:
         best, best_gain, pos = -1, 0.0, 0
         while pos < order.shape[0] and ub[order[pos]] > best_gain:
             idx = order[pos : pos + batch]
-            gains = _members(pool.D[idx], pool.V[idx], a[idx], pool.b[idx], d, v) @ wt
+            gains = _gains(pool.D[idx], pool.V[idx], a[idx], pool.b[idx], d, v, wt)
             ub[idx] = gains
             j = int(np.argmax(gains))
             if gains[j] > best_gain:
@@ -497,7 +516,7 @@ class _State:
         free = (self.count - self.mem[i]) == 0
         d, v, wt = self.smp.d[free], self.smp.v[free], self.smp.w[free]
         old = float(wt[self.mem[i][free]].sum())
-        gains = _members(cand.D, cand.V, cand.rho * cand.b, cand.b, d, v) @ wt
+        gains = _gains(cand.D, cand.V, cand.rho * cand.b, cand.b, d, v, wt)
         j = int(np.argmax(gains))
         return j, float(gains[j]), old
 
@@ -524,7 +543,7 @@ def _local_search(st: _State, sweeps: int = 6, step0: float = 0.3) -> None:
             sl = slice(i * m, (i + 1) * m)
             cand = _Ell(fits.D[sl], fits.V[sl], fits.rho[sl], fits.b[sl])
             j, gain, old = st.best_on_free(i, cand)
-            if gain > old * (1.0 + 1e-9) + 1e-15:
+            if gain > old * (1.0 + 1e-5) + 1e-12:  # float32 sums: ignore noise
                 st.replace(i, cand.D[j], cand.V[j], cand.rho[j], cand.b[j])
         step *= 0.6
 
@@ -661,6 +680,7 @@ class CoveringCache:
         nc = self._store.get(key)
         if nc is None:
             nc = self._get(key)
+        # _scale inlined: one function call is ~3 % of the budget.
         da = nc.da * db  # (2, n): D, a [m]
         vb = nc.vb * w  # (2, n): V, b [m/s]
         da.setflags(write=False)

@@ -8,6 +8,7 @@ results; ``write_results`` writes ``results.json`` and one ``timeseries.csv`` pe
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import os
 import tempfile
@@ -34,7 +35,16 @@ from isocert.checks import (
 from isocert.covering import CoveringCache
 from isocert.errors import CellError
 from isocert.human import HumanSamples
-from isocert.loop import KinematicPlant, Method, Plant, RunLog, RunSpec, run
+from isocert.loop import (
+    CYCLE_SPEED_M_S,
+    CYCLE_TOLERANCE_M,
+    KinematicPlant,
+    Method,
+    Plant,
+    RunLog,
+    RunSpec,
+    run,
+)
 from isocert.scenario import (
     build_reference,
     human_motion,
@@ -80,7 +90,9 @@ class RunResult:
             "min_distance_m": self.min_distance_m,
             "path_deviation_m": {"max": dev_max, "rms": dev_rms},
             "contacts": len(self.contacts),
-            "sustained_contacts": sum(c.duration_s > SUSTAINED_CONTACT_S for c in self.contacts),
+            "sustained_contacts": int(
+                sum(c.duration_s > SUSTAINED_CONTACT_S for c in self.contacts)
+            ),
             "contact_events": [
                 {
                     "pair": self.pairs[c.pair],
@@ -114,7 +126,15 @@ class SimulationResult:
         return {
             "results_version": RESULTS_VERSION,
             "isocert_version": __version__,
-            "cell": {"name": self.cell.spec.name, "path": str(self.cell.path)},
+            "cell": cell_summary(self.cell),
+            "limits": [r.limits.to_json() for r in self.cell.regions],
+            "settings": {
+                "safety": self.cell.spec.safety.model_dump(mode="json"),
+                "controller": self.cell.spec.controller.model_dump(mode="json"),
+                "sensing": self.cell.spec.human.sensing.model_dump(mode="json"),
+                "sim": self.cell.spec.sim.model_dump(mode="json"),
+                "cycle_time_definition": CYCLE_DEFINITION,
+            },
             "seed": self.seed,
             "solver": self.solver,
             "mode": self.mode,
@@ -140,6 +160,34 @@ class SimulationResult:
         }
 
 
+CYCLE_DEFINITION = (
+    f"first time at which the run's reference has finished and the task point is within "
+    f"{CYCLE_TOLERANCE_M * 1000:g} mm of the final waypoint, slower than {CYCLE_SPEED_M_S:g} m/s"
+)
+
+
+def cell_summary(cell: Cell) -> dict[str, Any]:
+    """What a report needs to identify the cell: robot, URDF and its hash, masses, points."""
+    r = cell.spec.robot
+    return {
+        "name": cell.spec.name,
+        "description": cell.spec.description,
+        "path": str(cell.path),
+        "sha256": hashlib.sha256(cell.path.read_bytes()).hexdigest(),
+        "urdf": str(cell.urdf_path),
+        "urdf_sha256": hashlib.sha256(cell.urdf_path.read_bytes()).hexdigest(),
+        "joints": list(cell.robot.joint_names),
+        "payload_kg": r.payload,
+        "moving_mass_kg": cell.moving_mass_kg,
+        "robot_mass_kg": cell.robot_mass_kg,
+        "robot_mass_source": cell.robot_mass_source,
+        "joint_velocity_limit_rad_s": cell.qdot_max.tolist(),
+        "joint_acceleration_limit_rad_s2": cell.qddot_max.tolist(),
+        "control_points": [{"frame": c.frame, "radius_m": c.radius_m} for c in cell.control_points],
+        "regions": [{"id": g.id, "radius_m": g.radius_m} for g in cell.regions],
+    }
+
+
 def planned_runs(cell: Cell, gammas: Sequence[float] | None) -> list[tuple[Method, float | None]]:
     """(method, gamma) of every run, in order: baselines first, then zcbf per gamma."""
     methods = cell.spec.sim.methods
@@ -159,6 +207,7 @@ def simulate_cell(
     plant_factory: Callable[[Cell], Plant] | None = None,
     on_run_start: Callable[[str, int], None] | None = None,
     progress: Callable[[int], None] | None = None,
+    cache: CoveringCache | None = None,
 ) -> SimulationResult:
     """Run every planned method on ``cell``; returns the logs and the checks.
 
@@ -181,7 +230,7 @@ def simulate_cell(
     truth, seen = human_motion(cell, horizon, seed)
     order = [r.id for r in cell.regions]
     track = human_track(truth, seen, order)
-    cache = CoveringCache(cell.spec.safety.ellipses)
+    cache = cache or CoveringCache(cell.spec.safety.ellipses)
     mu = np.array([cell.regions[r].limits.reduced_mass_kg for r in _region_of_pair(cell)])
     nominal_path = reference.sample_many(np.arange(0.0, reference.duration_s + dt, dt))[0]
     plant_factory = plant_factory or (lambda c: KinematicPlant(c.spec.controller.dt))
@@ -277,12 +326,16 @@ def _evaluate(
     )
 
 
-def write_results(result: SimulationResult, out: Path) -> list[Path]:
-    """Write results.json and <run>/timeseries.csv under ``out``, each atomically."""
+def write_results(
+    result: SimulationResult, out: Path, meta: dict[str, Any] | None = None
+) -> list[Path]:
+    """Write results.json and <run>/timeseries.csv under ``out``, each atomically.
+
+    ``meta`` (e.g. ``created``, ``command``) is merged into the top level of results.json.
+    """
     out.mkdir(parents=True, exist_ok=True)
-    written = [
-        _atomic_write(out / "results.json", json.dumps(result.to_json(), indent=2, allow_nan=False))
-    ]
+    data = result.to_json() | (meta or {})
+    written = [_atomic_write(out / "results.json", json.dumps(data, indent=2, allow_nan=False))]
     pairs = result.cell.pair_names
     joints = result.cell.robot.joint_names
     for r in result.runs:

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from isocert.covering import Covering, barrier
+from isocert.covering import Covering, barrier, coverage, outside_points
 from isocert.safeset import SafeSetParams, braking_bound
 
 if TYPE_CHECKING:
@@ -46,10 +46,10 @@ def _describe(p: SafeSetParams) -> str:
     extra = f", v* = {p.v_star:.3g} m/s" if p.v_star else ""
     kind = f", extended (v_h,max = {p.v_h_max:.3g} m/s)" if p.kind == "extended" else ""
     clipped = " [a_max clipped]" if p.a_max_clipped else ""
-    return (
-        f"v_PFL = {p.v_pfl:.3g} m/s, v_max = {p.v_max:.3g} m/s, a_max = {p.a_max:.3g} m/s²"
-        f"{clipped}, braking: {p.braking}{extra}{kind}"
-    )
+    head = f"v_PFL = {p.v_pfl:.3g} m/s, v_max = {p.v_max:.3g} m/s, a_max = {p.a_max:.3g} m/s²"
+    tail = f"braking: {p.braking}{extra}{kind}"
+    sep = "\n" if len(head) + len(clipped) + len(tail) > 90 else ", "
+    return f"{head}{clipped}{sep}{tail}"
 
 
 def _curve(d: np.ndarray, p: SafeSetParams) -> np.ndarray:
@@ -109,8 +109,6 @@ def _ellipses(ax: Axes, cov: Covering, **kw: Any) -> None:
 
 def figure_covering(p: SafeSetParams, cov: Covering, folder: Path) -> tuple[Path, Path]:
     """Paper Fig. 3: the ellipse covering over S, and a zoom on the band next to the person."""
-    from isocert.covering import coverage, outside_points
-
     fig = _figure((11.0, 5.0))
     ax, zoom = fig.subplots(1, 2, width_ratios=(1.7, 1.0))
     d_hi = max(float(np.max(cov.D + cov.a)), p.d_max) * 1.03
@@ -143,14 +141,16 @@ def figure_barrier(p: SafeSetParams, cov: Covering, folder: Path) -> tuple[Path,
     v = np.linspace(-1.1 * max(p.v_cap, p.v_pfl), 1.1 * p.v_up, 160)
     dd, vv = np.meshgrid(d, v)
     h = barrier(cov, dd, vv)
-    ax.plot_surface(dd, vv, h, cmap="viridis", rstride=2, cstride=2, lw=0, antialiased=True)
+    ax.plot_surface(dd, vv, h, cmap="viridis", rstride=2, cstride=2, lw=0, antialiased=True,
+                    alpha=0.9)  # fmt: skip
     edge_d = np.linspace(0.0, 1.15 * p.d_max, 400)
-    ax.plot(edge_d, -braking_bound(edge_d, p), 0.0, color=COLORS["cap"], lw=1.5,
-            label="real edge v = -B(d), h = 0")  # fmt: skip
+    lift = 0.01 * float(h.max())  # keep the h = 0 edge visible above the flat surface
+    ax.plot(edge_d, -braking_bound(edge_d, p), lift, color=COLORS["cap"], lw=2.0, zorder=10,
+            label="real edge v = -B(d), where h = 0")  # fmt: skip
     ax.set_xlabel("distance d [m]")
     ax.set_ylabel("v_rel [m/s]")
     ax.set_zlabel("h [-]")
-    ax.view_init(elev=28, azim=-125)
+    ax.view_init(elev=32, azim=-55)
     ax.set_title(
         f"Barrier h = Σ max(0, 1 - ((d-D_i)/a_i)² - ((v-V_i)/b_i)²), n = {cov.n} (paper Fig. 4)"
         f"\n{_describe(p)}",
