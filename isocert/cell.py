@@ -385,10 +385,9 @@ def _describe(error: Mapping[str, Any], data: Any) -> tuple[str, str]:
     loc: list[str | int] = []
     node = data
     for part in error["loc"]:
-        if isinstance(node, dict) and part in node:
-            loc.append(part)
-            node = node[part]
-        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+        if (isinstance(node, dict) and part in node) or (
+            isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node)
+        ):
             loc.append(part)
             node = node[part]
         elif error["type"] in ("extra_forbidden", "missing") and part == error["loc"][-1]:
@@ -402,8 +401,6 @@ def _describe(error: Mapping[str, Any], data: Any) -> tuple[str, str]:
         expected = f"schema_version {SCHEMA_VERSION} (the only version this isocert reads)"
         return key_path(loc), expected
     return key_path(loc), f"{error['msg']} (got {error.get('input')!r})"
-
-
 
 
 def read_yaml(path: Path) -> Any:

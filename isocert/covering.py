@@ -44,9 +44,12 @@ midpoint rule over 2000 columns in d), over the domain [0, d_max] x [-B, v_up] o
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 import time
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from pathlib import Path
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -646,13 +649,17 @@ class CoveringCache:
         n: ellipses per covering (paper Table I: 100).
     """
 
-    def __init__(self, n: int = 100) -> None:
+    def __init__(
+        self, n: int = 100, directory: Path | Literal["default"] | None = "default"
+    ) -> None:
         if n < 1:
             raise ModelError(f"covering cache: n = {n} ellipses; pass n >= 1")
         self.n = n
         self._store: dict[Key, NormalisedCovering] = {}
+        self.directory = default_cache_dir() if directory == "default" else directory
         self.builds = 0  #: normalised coverings built so far
         self.build_seconds = 0.0  #: total build time [s]
+        self.loaded = 0  #: normalised coverings read (and re-verified) from ``directory``
 
     def __len__(self) -> int:
         return len(self._store)
@@ -664,10 +671,16 @@ class CoveringCache:
     def _get(self, key: Key) -> NormalisedCovering:
         nc = self._store.get(key)
         if nc is None:
-            nc = build_normalised(key)
+            nc = _load(self.directory, key) if self.directory is not None else None
+            if nc is not None:
+                self.loaded += 1
+            else:
+                nc = build_normalised(key)
+                self.builds += 1
+                self.build_seconds += nc.build_seconds
+                if self.directory is not None:
+                    _save(self.directory, nc)
             self._store[key] = nc
-            self.builds += 1
-            self.build_seconds += nc.build_seconds
         return nc
 
     def scaled(self, p: SafeSetParams) -> Covering:
@@ -686,6 +699,62 @@ class CoveringCache:
         da.setflags(write=False)
         vb.setflags(write=False)
         return Covering(da[0], vb[0], da[1], vb[1], key)
+
+
+# --------------------------------------------------------------------------- disk store
+
+#: Bump when the construction changes: older files are then ignored.
+STORE_VERSION = 1
+
+
+def default_cache_dir() -> Path | None:
+    """Where built coverings are kept between runs: $ISOCERT_CACHE_DIR, else
+    $XDG_CACHE_HOME/isocert/coverings (~/.cache/...). ISOCERT_CACHE_DIR=off disables it."""
+    env = os.environ.get("ISOCERT_CACHE_DIR")
+    if env is not None:
+        return None if env.lower() in ("", "off", "none", "0") else Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "isocert" / "coverings"
+
+
+def _file(directory: Path, key: Key) -> Path:
+    name = "-".join(str(k) for k in key)
+    return directory / f"v{STORE_VERSION}" / f"{name}.npz"
+
+
+def _load(directory: Path, key: Key) -> NormalisedCovering | None:
+    """A stored covering, re-verified against the real edges of its shape; None if absent,
+    unreadable or failing the check (then it is rebuilt: a cache is never trusted blindly)."""
+    path = _file(directory, key)
+    try:
+        with np.load(path) as z:
+            D, V, a, b = (np.array(z[k], dtype=np.float64) for k in ("D", "V", "a", "b"))
+            coverage_ = float(z["coverage"])
+    except (OSError, KeyError, ValueError):
+        return None
+    if not (D.shape == V.shape == a.shape == b.shape == (key[0],)):
+        return None
+    if not all(np.all(np.isfinite(x)) for x in (D, V, a, b)) or np.any(a <= 0) or np.any(b <= 0):
+        return None
+    if _exact_outside(_geom(Shape.from_key(key)), D, V, a, b):
+        return None
+    return NormalisedCovering(
+        D=_readonly(D), V=_readonly(V), a=_readonly(a), b=_readonly(b),
+        key=key, coverage=coverage_, build_seconds=0.0,
+    )  # fmt: skip
+
+
+def _save(directory: Path, nc: NormalisedCovering) -> None:
+    """Write atomically; a cache that cannot be written is skipped, never an error."""
+    path = _file(directory, nc.key)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, D=nc.D, V=nc.V, a=nc.a, b=nc.b, coverage=nc.coverage)
+        os.replace(tmp, path)
+    except OSError:
+        return
 
 
 # --------------------------------------------------------------------------- quality measures

@@ -119,13 +119,13 @@ class BodyRegion:
     areas: tuple[BodyArea, ...]
 
     @property
-    def force_transient_N(self) -> float:  # noqa: N802 (unit suffix)
+    def force_transient_N(self) -> float:
         """Permissible transient force, N: factor x quasi-static, 0 where not permissible."""
         if not self.transient_permissible:
             return 0.0
         return self.transient_factor * self.force_quasi_static.value
 
-    def permissible_force_N(self, contact: str) -> float:  # noqa: N802 (unit suffix)
+    def permissible_force_N(self, contact: str) -> float:
         """Permissible force for ``contact`` ('transient' | 'quasi_static'), N."""
         _check_contact(contact)
         if contact == "quasi_static":
@@ -155,14 +155,14 @@ class RegionLimits:
     id: str
     region: str | None
     contact: str
-    force_N: float  # noqa: N815 (unit suffixes are part of the JSON contract)
-    stiffness_N_per_m: float  # noqa: N815
+    force_N: float
+    stiffness_N_per_m: float
     human_mass_kg: float
     robot_mass_kg: float
     reduced_mass_kg: float
     v_pfl_m_s: float
-    e_max_J: float  # noqa: N815
-    published_e_max_J: float | None  # noqa: N815
+    e_max_J: float
+    published_e_max_J: float | None
     sources: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
 
     def to_json(self) -> dict[str, Any]:

@@ -136,7 +136,7 @@ def test_scaling_equals_building_for_the_scaled_set() -> None:
     k, m = 1.7, 0.6  # speeds x k, accelerations x m: the same normalised shape
     other = make_safe_set(base.v_pfl * k, V_MAX * k, A_MAX * m)
     assert params_key(base, 20) == params_key(other, 20)
-    cache = CoveringCache(20)
+    cache = CoveringCache(20, directory=None)
     a, b = cache.scaled(base), cache.scaled(other)
     assert cache.builds == 1
     fresh = build_covering(other, 20)
@@ -149,7 +149,7 @@ def test_scaling_equals_building_for_the_scaled_set() -> None:
 
 
 def test_cache_builds_each_shape_once() -> None:
-    cache = CoveringCache(10)
+    cache = CoveringCache(10, directory=None)
     v_pfl = 0.2324
     q_mid = (1.0 + covmod.STEP) ** (
         math.floor(math.log(v_pfl / V_MAX) / math.log1p(covmod.STEP)) + 0.5
@@ -231,3 +231,28 @@ def test_figures_are_written(tmp_path: Path) -> None:
     for png, svg in paths.values():
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
         assert b"<svg" in svg.read_bytes()[:2000]
+
+
+def test_disk_store_round_trips_and_never_trusts_a_bad_file(tmp_path: Path) -> None:
+    p = params(0.3)
+    first = CoveringCache(10, directory=tmp_path)
+    built = first.scaled(p)
+    assert (first.builds, first.loaded) == (1, 0)
+    second = CoveringCache(10, directory=tmp_path)
+    loaded = second.scaled(p)
+    assert (second.builds, second.loaded) == (0, 1)
+    np.testing.assert_array_equal(loaded.D, built.D)
+    np.testing.assert_array_equal(loaded.b, built.b)
+    (stored,) = tmp_path.rglob("*.npz")
+    with np.load(stored) as z:
+        data = {k: np.array(z[k]) for k in z.files}
+    data["b"] = data["b"] * 3.0  # ellipses now poke through the braking curve
+    np.savez(stored, **data)
+    third = CoveringCache(10, directory=tmp_path)
+    again = third.scaled(p)
+    assert (third.builds, third.loaded) == (1, 0)  # rejected on load, rebuilt
+    np.testing.assert_array_equal(again.b, built.b)
+    stored.write_bytes(b"not a numpy file")
+    fourth = CoveringCache(10, directory=tmp_path)
+    fourth.scaled(p)
+    assert (fourth.builds, fourth.loaded) == (1, 0)
