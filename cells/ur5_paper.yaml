@@ -24,7 +24,7 @@ human:
   # The paper's deterministic obstacle: an arm moving back and forth across the tool path.
   motion:
     type: periodic
-    center: [0.49, -0.12, 0.43]      # m: on the tool path, halfway
+    center: [0.49, -0.12, 0.39]      # m: halfway along the tool path, 4 cm below it (spheres overlap)
     amplitude: [0.25, 0.0, 0.0]      # m: across the path (x), peak speed 2 pi A / T = 0.4 m/s
     period: 3.9                      # s
     phase: 0.0                       # rad

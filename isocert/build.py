@@ -27,7 +27,8 @@ from isocert.robot import RobotModel, resolve_urdf_path
 
 @dataclass(frozen=True)
 class ControlPoint:
-    """A robot point that may touch a person: a URDF frame with a sphere of radius r_e (m)."""
+    """A robot point that may touch a person: a frame with a sphere of radius r_e (m).
+    ``frame`` is the point's name in pairs and outputs (the URDF frame unless renamed)."""
 
     frame: str
     frame_id: int
@@ -110,12 +111,23 @@ def load_cell(path: Path | str) -> Cell:
             f"a position within the URDF limits [{robot.q_lower[j]:.4g}, {robot.q_upper[j]:.4g}]"
             f" rad of joint {robot.joint_names[j]}, got {initial_q[j]:.4g}",
         )
-    points = []
+    points: list[ControlPoint] = []
     for i, cp in enumerate(r.control_points):
+        key = f"robot.control_points[{i}]"
         try:
-            points.append(ControlPoint(cp.frame, robot.frame_id(cp.frame), cp.radius))
+            fid = robot.frame_id(cp.frame)
         except ModelError as exc:
-            raise CellError(file, f"robot.control_points[{i}].frame", str(exc)) from None
+            raise CellError(file, f"{key}.frame", str(exc)) from None
+        offset = [float(x) for x in cp.offset]
+        name = cp.name or (cp.frame if not any(offset) else f"{cp.frame}@{offset}")
+        if any(p.frame == name for p in points):
+            raise CellError(file, f"{key}.name", f"a name not used by another point ({name!r} is)")
+        if any(offset):
+            try:
+                fid = robot.add_point_frame(f"isocert:{name}", cp.frame, offset)
+            except ModelError as exc:
+                raise CellError(file, f"{key}.name", str(exc)) from None
+        points.append(ControlPoint(name, fid, cp.radius))
     moving_mass = r.moving_mass if r.moving_mass is not None else robot.moving_mass_kg
     if r.effective_mass is not None:
         robot_mass, mass_source = r.effective_mass, "cell file (robot.effective_mass)"

@@ -48,6 +48,12 @@ class _Strict(BaseModel):
 class ControlPointSpec(_Strict):
     frame: str = Field(description="URDF frame (link or joint frame) of the control point.")
     radius: NonNegativeFloat = Field(0.05, description="Sphere radius r_e around the frame, m.")
+    offset: Vector3 = Field(
+        [0.0, 0.0, 0.0], description="Point in the frame, m (e.g. along a forearm)."
+    )
+    name: str | None = Field(
+        None, description="Name in pairs and outputs; null = the frame (or frame+offset)."
+    )
 
 
 class RobotSpec(_Strict):
@@ -180,6 +186,11 @@ class SafetySpec(_Strict):
     d_max: PositiveFloat | None = Field(None, description="Pair activation distance, m.")
     ellipses: Annotated[int, Field(ge=1, le=1000)] = 100
     braking_accel: Literal["paper", "velocity_box"] = "paper"
+    discrete_guard: bool = Field(
+        True,
+        description="Brake (fallback) when the QP's step is predicted to leave S within one "
+        "control period: the ZCBF guarantee is continuous-time.",
+    )
     ssm: SsmSpec = SsmSpec()
 
 

@@ -47,14 +47,18 @@ class RegionOutcome:
     e_max_J: float
     max_contact_speed_m_s: float
     v_pfl_m_s: float
-    contacts: int
+    contacts: int  # point-model contacts (control-point spheres)
+    geometric_contacts: int | None = None  # robot geometry vs region sphere (None: not checked)
+    worst_geometric_energy_J: float | None = None
 
     @property
     def passed(self) -> bool:
         return self.worst_contact_energy_J <= self.e_max_J
 
-    def to_json(self) -> dict[str, float | int | str]:
+    def to_json(self) -> dict[str, float | int | str | None]:
         return {
+            "geometric_contacts": self.geometric_contacts,
+            "worst_geometric_contact_energy_J": self.worst_geometric_energy_J,
             "id": self.id,
             "worst_contact_energy_J": self.worst_contact_energy_J,
             "e_max_J": self.e_max_J,
@@ -76,10 +80,11 @@ class Invariance:
     worst_safe_set_margin_m_s: float | None  # most negative v_rel + B(d) over active steps
     infeasible_steps: int
     fallback_steps: int
+    fallback_reasons: dict[str, int]
     active_steps: int
     a_max_clipped_steps: int
 
-    def to_json(self) -> dict[str, float | int | None]:
+    def to_json(self) -> dict[str, object]:
         return dict(vars(self))
 
 
@@ -126,6 +131,31 @@ def contacts(log: RunLog, reduced_mass: FloatArray) -> list[Contact]:
     return events
 
 
+def geometric_contacts(log: RunLog, region_id: str, reduced_mass: float) -> list[Contact] | None:
+    """Contacts between the robot's collision geometry and a region's sphere, from the
+    PyBullet distance series ``geom_d.<region id>`` (None when it was not logged).
+
+    The approach speed along the contact normal is -d(distance)/dt (the derivative of the
+    signed distance between closest points), by differences between steps; the energy is
+    E = 1/2 mu v^2 with the region's reduced mass (ISO m_r for every link)."""
+    series = log.extra.get(f"geom_d.{region_id}")
+    if series is None:
+        return None
+    T = len(series)
+    if T < 2:
+        return []
+    dt = float(log.t[1] - log.t[0])
+    approach = np.concatenate([[0.0], -np.diff(series) / dt])
+    touching = series <= 0.0
+    events: list[Contact] = []
+    edges = np.diff(np.concatenate([[0], touching.astype(np.int8), [0]]))
+    for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+        speed = float(np.max(np.maximum(approach[start:stop], 0.0)))
+        energy = 0.5 * reduced_mass * speed * speed
+        events.append(Contact(-1, float(log.t[start]), float((stop - start) * dt), speed, energy))
+    return events
+
+
 def path_deviation(executed: FloatArray, nominal_path: FloatArray) -> tuple[float, float]:
     """(max, rms) distance [m] from each executed point (T, 3) to the nominal path (M, 3)."""
     if len(executed) == 0:
@@ -150,6 +180,10 @@ def invariance(
         worst_safe_set_margin_m_s=float(finite.min()) if finite.size else None,
         infeasible_steps=int(log.infeasible.sum()),
         fallback_steps=int(log.fallback.sum()),
+        fallback_reasons={
+            str(r): int(np.sum(log.fallback_reason == r))
+            for r in sorted(set(log.fallback_reason.tolist()) - {""})
+        },
         active_steps=int(any_active.sum()),
         a_max_clipped_steps=int(log.a_max_clipped.sum()),
     )

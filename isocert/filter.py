@@ -29,8 +29,14 @@ from numpy.typing import NDArray
 from isocert.covering import Covering, CoveringCache
 from isocert.qp import INACTIVE, QpBackend, QpProblem
 from isocert.robot import PointKinematics
-from isocert.safeset import Braking, Kind, SafeSetParams, make_safe_set
-from isocert.zcbf import PairGeometry, barrier_terms, cbf_rows, pair_geometry
+from isocert.safeset import Braking, Kind, SafeSetParams, braking_bound, make_safe_set
+from isocert.zcbf import (
+    PairGeometry,
+    barrier_terms,
+    cbf_rows,
+    pair_geometry,
+    relative_acceleration,
+)
 
 FloatArray = NDArray[np.float64]
 BrakingAccel = Literal["paper", "velocity_box"]
@@ -51,6 +57,7 @@ class FilterSettings:
     d_max: float | None = None  # m, None = the safe set's default
     ellipses: int = 100
     braking_accel: BrakingAccel = "paper"
+    discrete_guard: bool = True  # brake when the QP's step is predicted to leave S
     enabled: bool = True  # False: the nominal QP only (no rows, no fallback)
 
 
@@ -85,6 +92,7 @@ class FilterResult:
     slack: FloatArray
     fallback: bool
     fallback_pair: int
+    fallback_reason: str
     infeasible: bool
     outside_covering: bool
     a_max_clipped: bool
@@ -159,8 +167,10 @@ class SafetyFilter:
         V, A, B = np.empty_like(D), np.empty_like(D), np.empty_like(D)
         d_max = np.empty(P)
         clipped = False
+        sets = []
         for p in range(P):
             params = self.safe_set(p, float(v_max[p]), float(a_max[p]))
+            sets.append(params)
             clipped |= params.a_max_clipped
             cov = self.cache.scaled(params)
             self.coverings[p] = cov
@@ -170,12 +180,24 @@ class SafetyFilter:
         rows = cbf_rows(geo, terms, uJ, u_drift, u_a_h, s.gamma)
 
         active = geo.d <= d_max
-        hazard = active & ((geo.d <= 0.0) | geo.degenerate | (~terms.inside & (geo.v < 0.0)))
+        # In contact and already separating: keep the task going, but never push again (the
+        # row v_rel(next step) >= 0). In contact and approaching: brake.
+        touching = active & (geo.d <= 0.0) & ~geo.degenerate
+        separating = touching & (geo.v >= 0.0)
+        hazard = active & (
+            (touching & ~separating) | geo.degenerate | (~terms.inside & (geo.v < 0.0) & ~touching)
+        )
         outside = bool(np.any(active & ~terms.inside))
         if not s.enabled:  # monitor only: the nominal controller, with the pairs logged
             hazard = np.zeros(P, dtype=bool)
-        use_row = active & terms.inside & ~hazard & s.enabled
+            separating = hazard
+        use_row = active & terms.inside & ~hazard & ~touching & s.enabled
         lower = np.where(use_row, rows.lower, INACTIVE)
+        phi = rows.phi
+        if separating.any():
+            phi = np.where(separating[:, None], uJ, rows.phi)
+            drift_rel = relative_acceleration(geo, u_drift, u_a_h)
+            lower = np.where(separating, -geo.v / s.dt - drift_rel, lower)
         common = dict(
             d=geo.d,
             v_rel=geo.v,
@@ -191,48 +213,65 @@ class SafetyFilter:
         if hazard.any() or self._previous_infeasible:
             # Most critical: a hazardous pair first, else the smallest barrier among active.
             score = np.where(hazard, geo.d - 1e9, np.where(active, terms.h, np.inf))
-            worst = int(np.argmin(score))
-            self._previous_infeasible = False
-            qddot = np.where(uJ[worst] > 0.0, ub, lb)
-            return FilterResult(
-                qddot=qddot,
-                slack=np.zeros(P),
-                fallback=True,
-                fallback_pair=worst,
-                infeasible=False,
-                status="skipped",
-                **common,  # type: ignore[arg-type]
+            reason = (
+                "after an infeasible step"
+                if not hazard.any()
+                else _hazard_reason(geo, terms.inside, int(np.argmin(score)))
             )
+            self._previous_infeasible = False
+            return self._brake(int(np.argmin(score)), uJ, lb, ub, False, reason, "skipped", common)
 
-        problem = QpProblem(J_task, problem_base[1], s.lam, rows.phi, lower, lb, ub)
+        problem = QpProblem(J_task, problem_base[1], s.lam, phi, lower, lb, ub)
         sol = self.backend.solve(problem)
         infeasible = sol.status != "optimal"
-        slack = sol.slack
-        qddot = sol.x
+        slack, qddot = sol.slack, sol.x
+        status: str = sol.status
         if infeasible:
             relaxed = self.backend.solve(problem, relaxed=True)
             self._previous_infeasible = True
-            if relaxed.status == "optimal":
-                qddot, slack = relaxed.x, relaxed.slack
-            else:
+            status = f"{sol.status}/relaxed {relaxed.status}"
+            if relaxed.status != "optimal":
                 worst = int(np.argmin(np.where(active, terms.h, np.inf)))
-                qddot = np.where(uJ[worst] > 0.0, ub, lb)
-                return FilterResult(
-                    qddot=qddot,
-                    slack=np.zeros(P),
-                    fallback=True,
-                    fallback_pair=worst,
-                    infeasible=True,
-                    status=f"{sol.status}/relaxed {relaxed.status}",
-                    **common,  # type: ignore[arg-type]
+                return self._brake(worst, uJ, lb, ub, True, "relaxed QP failed", status, common)
+            qddot, slack = relaxed.x, relaxed.slack
+        qddot = np.clip(qddot, lb, ub)
+        if s.discrete_guard and s.enabled:
+            exit_pair = _predicted_exit(geo, uJ, u_drift, u_a_h, qddot, sets, active, s.dt)
+            if exit_pair >= 0:
+                return self._brake(
+                    exit_pair, uJ, lb, ub, infeasible, "predicted to leave S", status, common
                 )
         return FilterResult(
-            qddot=np.clip(qddot, lb, ub),
+            qddot=qddot,
             slack=slack,
             fallback=False,
             fallback_pair=-1,
+            fallback_reason="",
             infeasible=infeasible,
-            status=sol.status if not infeasible else f"{sol.status}/relaxed",
+            status=status,
+            **common,  # type: ignore[arg-type]
+        )
+
+    def _brake(
+        self,
+        pair: int,
+        uJ: FloatArray,
+        lb: FloatArray,
+        ub: FloatArray,
+        infeasible: bool,
+        reason: str,
+        status: str,
+        common: dict[str, object],
+    ) -> FilterResult:
+        """Maximum braking along u_s of ``pair`` within the boxes (math.md section 6)."""
+        return FilterResult(
+            qddot=np.where(uJ[pair] > 0.0, ub, lb),
+            slack=np.zeros(uJ.shape[0]),
+            fallback=True,
+            fallback_pair=pair,
+            fallback_reason=reason,
+            infeasible=infeasible,
+            status=status,
             **common,  # type: ignore[arg-type]
         )
 
@@ -311,8 +350,44 @@ class SafetyFilter:
             slack=zeros,
             fallback=False,
             fallback_pair=-1,
+            fallback_reason="",
             infeasible=sol.status != "optimal",
             outside_covering=False,
             a_max_clipped=False,
             status=sol.status,
         )
+
+
+def _hazard_reason(geo: PairGeometry, inside: NDArray[np.bool_], p: int) -> str:
+    if geo.degenerate[p]:
+        return "coincident centres"
+    if geo.d[p] <= 0.0:
+        return "contact"
+    return "outside the covering while approaching"
+
+
+def _predicted_exit(
+    geo: PairGeometry,
+    uJ: FloatArray,
+    u_drift: FloatArray,
+    u_a_h: FloatArray,
+    qddot: FloatArray,
+    sets: list[SafeSetParams],
+    active: NDArray[np.bool_],
+    dt: float,
+) -> int:
+    """The first active pair whose state one step ahead under ``qddot`` leaves the true S
+    (v < -B(d), or contact faster than v_PFL), or -1.
+
+    The ZCBF guarantee is continuous-time; at 2 ms steps next to the person (braking
+    distances of 2-4 cm) one step can cross the braking curve. This look-ahead turns that
+    step into maximum braking instead (semi-implicit Euler, as the plant)."""
+    accel = relative_acceleration(geo, uJ @ qddot + u_drift, u_a_h)
+    v_next = geo.v + accel * dt
+    d_next = geo.d + v_next * dt
+    for p in np.flatnonzero(active):
+        params = sets[p]
+        bound = float(braking_bound(np.array([max(float(d_next[p]), 0.0)]), params)[0])
+        if v_next[p] < -bound:
+            return int(p)
+    return -1

@@ -146,6 +146,7 @@ class RunLog:
     a_max_clipped: NDArray[np.bool_]  # (T,)
     ssm_stop: NDArray[np.bool_]  # (T,)
     slack_max: FloatArray  # (T,)
+    fallback_reason: NDArray[np.object_]  # (T,) str, "" when no fallback
     cycle_time_s: float | None = None
     steps: int = 0
     extra: dict[str, FloatArray] = field(default_factory=dict)
@@ -166,7 +167,7 @@ def _empty_log(T: int, n: int, P: int) -> RunLog:
         x_nominal=f((T, 3)), d=f((T, P)), v_rel=f((T, P)), v_max=f((T, P)), a_max=f((T, P)),
         h=f((T, P)), active=f((T, P), bool), fallback=f(T, bool), infeasible=f(T, bool),
         outside_covering=f(T, bool), a_max_clipped=f(T, bool), ssm_stop=f(T, bool),
-        slack_max=f(T),
+        slack_max=f(T), fallback_reason=np.full(T, "", dtype=object),
     )  # fmt: skip
 
 
@@ -219,6 +220,7 @@ def run(
         log.x_ref[k] = ref.position
         log.x_nominal[k] = spec.reference.sample(t).position
         log.fallback[k], log.infeasible[k] = result.fallback, result.infeasible
+        log.fallback_reason[k] = result.fallback_reason
         log.outside_covering[k], log.a_max_clipped[k] = (
             result.outside_covering,
             result.a_max_clipped,

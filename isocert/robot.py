@@ -394,6 +394,24 @@ class RobotModel:
 
     # -- lookups --------------------------------------------------------------
 
+    def add_point_frame(self, name: str, parent: str, offset: Sequence[float]) -> int:
+        """Add a frame ``name`` at ``offset`` (3,) m in the frame ``parent`` (same orientation);
+        returns its id. For control points along a link (a forearm is long: its frame origin
+        alone does not describe where it can touch a person)."""
+        if self._model.existFrame(name):
+            raise ModelError(f"{self._urdf_path}: a frame named {name!r} exists already")
+        pid = self.frame_id(parent)
+        xyz = np.asarray(offset, dtype=np.float64)
+        if xyz.shape != (3,) or not np.all(np.isfinite(xyz)):
+            raise ModelError(f"offset must be 3 finite numbers in m, got {list(np.ravel(xyz))}")
+        parent_frame = self._model.frames[pid]
+        placement = parent_frame.placement * pin.SE3(np.eye(3), xyz)
+        frame = pin.Frame(name, parent_frame.parentJoint, pid, placement, pin.FrameType.OP_FRAME)
+        fid = int(self._model.addFrame(frame, False))
+        self._data = self._model.createData()
+        self._frame_names = tuple(str(f.name) for f in self._model.frames)
+        return fid
+
     def frame_id(self, name: str) -> int:
         """Frame id of a link, joint or fixed frame by name; ModelError if unknown."""
         if not self._model.existFrame(name):

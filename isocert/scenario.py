@@ -244,6 +244,7 @@ def filter_settings(cell: Cell, gamma: float, *, enabled: bool) -> FilterSetting
         d_max=s.d_max,
         ellipses=s.ellipses,
         braking_accel=s.braking_accel,
+        discrete_guard=s.discrete_guard,
         enabled=enabled,
     )
 

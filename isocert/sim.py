@@ -11,6 +11,8 @@ Two ways to execute the filter's joint accelerations (the cell's ``sim.mode``):
   PyBullet only measures distances;
 - ``dynamic``: PyBullet's joint velocity motors track qdot + qddot dt with at most the URDF
   effort, with gravity and the URDF inertias, one ``stepSimulation`` per control period.
+  PyBullet also enforces the URDF position limits as hard stops. Where the motors cannot
+  do what the filter asked (effort, hard stop), the plant records it (``DynamicPlant``).
 
 The human spheres are kinematic: massless, moved every step to the TRUE human positions, and
 excluded from collision response, so the robot passes through a person: a contact is
@@ -65,6 +67,12 @@ DEFAULT_MAX_DISTANCE_M = 0.5
 #: Motor force limit for joints whose URDF gives no positive effort [N m or N].
 DEFAULT_MOTOR_FORCE = 500.0
 GRAVITY_M_S2 = (0.0, 0.0, -9.81)
+#: Constraint solver run to this residual, within this many iterations. PyBullet's default
+#: (1e-7, 50) leaves ~1e-3 rad/s of motor velocity error per step on the UR5 and the Panda,
+#: which the plant then integrates (its next target starts from the measured velocity) into
+#: a joint drift of ~0.1 rad/s per second; at 1e-12 the error is ~3e-6 rad/s, at the same cost.
+SOLVER_RESIDUAL = 1e-12
+SOLVER_ITERATIONS = 500
 #: A motor whose torque reaches this fraction of its limit counts as saturated.
 SATURATION_FRACTION = 0.999
 _MODES: tuple[Mode, ...] = ("kinematic", "dynamic")
@@ -130,6 +138,11 @@ class PyBulletWorld:
         cid = self.client_id
         pb.setGravity(*(GRAVITY_M_S2 if gravity else (0.0, 0.0, 0.0)), physicsClientId=cid)
         pb.setTimeStep(self._dt, physicsClientId=cid)
+        pb.setPhysicsEngineParameter(
+            numSolverIterations=SOLVER_ITERATIONS,
+            solverResidualThreshold=SOLVER_RESIDUAL,
+            physicsClientId=cid,
+        )
         try:
             body = pb.loadURDF(
                 str(robot.urdf_path),

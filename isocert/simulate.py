@@ -28,6 +28,7 @@ from isocert.checks import (
     Invariance,
     RegionOutcome,
     contacts,
+    geometric_contacts,
     invariance,
     path_deviation,
     safe_set_violations,
@@ -38,7 +39,6 @@ from isocert.human import HumanSamples
 from isocert.loop import (
     CYCLE_SPEED_M_S,
     CYCLE_TOLERANCE_M,
-    KinematicPlant,
     Method,
     Plant,
     RunLog,
@@ -80,6 +80,10 @@ class RunResult:
 
     def to_json(self) -> dict[str, Any]:
         dev_max, dev_rms = self.path_deviation_m
+        # Against the nominal trajectory at the same time: lag counts here, not above.
+        lag = np.linalg.norm(self.log.x_task - self.log.x_nominal, axis=1)
+        track_max = float(lag.max()) if lag.size else 0.0
+        track_rms = float(np.sqrt(np.mean(lag * lag))) if lag.size else 0.0
         return {
             "name": self.name,
             "method": self.method,
@@ -89,6 +93,7 @@ class RunResult:
             "completed": self.completed,
             "min_distance_m": self.min_distance_m,
             "path_deviation_m": {"max": dev_max, "rms": dev_rms},
+            "tracking_error_m": {"max": track_max, "rms": track_rms},
             "contacts": len(self.contacts),
             "sustained_contacts": int(
                 sum(c.duration_s > SUSTAINED_CONTACT_S for c in self.contacts)
@@ -211,7 +216,9 @@ def simulate_cell(
 ) -> SimulationResult:
     """Run every planned method on ``cell``; returns the logs and the checks.
 
-    ``plant_factory`` builds the plant per run (default: the ideal kinematic plant);
+    By default every run executes in a PyBullet world (``sim.mode`` kinematic or dynamic)
+    that also logs the geometric distances; ``plant_factory`` instead runs the pure
+    kinematic loop with the plant it builds (no PyBullet, no geometric distances);
     ``on_run_start(name, steps)`` and ``progress(k)`` drive a progress bar.
     """
     seed = cell.spec.sim.seed if seed is None else seed
@@ -233,7 +240,6 @@ def simulate_cell(
     cache = cache or CoveringCache(cell.spec.safety.ellipses)
     mu = np.array([cell.regions[r].limits.reduced_mass_kg for r in _region_of_pair(cell)])
     nominal_path = reference.sample_many(np.arange(0.0, reference.duration_s + dt, dt))[0]
-    plant_factory = plant_factory or (lambda c: KinematicPlant(c.spec.controller.dt))
     results = []
     for method, gamma in plan:
         name = method if gamma is None else f"{method}_gamma{gamma:g}"
@@ -258,7 +264,12 @@ def simulate_cell(
         if on_run_start is not None:
             on_run_start(name, track.steps)
         t0 = time.perf_counter()
-        log = run(spec, safety, track, plant_factory(cell), progress=progress)
+        if plant_factory is None:
+            from isocert.sim import run_in_pybullet  # lazy: imports pybullet
+
+            log = run_in_pybullet(spec, safety, track, cell, progress=progress)
+        else:
+            log = run(spec, safety, track, plant_factory(cell), progress=progress)
         wall = time.perf_counter() - t0
         results.append(
             _evaluate(cell, name, method, gamma, log, safety, mu, nominal_path, wall, scale)
@@ -296,17 +307,27 @@ def _evaluate(
     outside, margin, active = safe_set_violations(log, safety)
     events = contacts(log, mu)
     pair_region = _region_of_pair(cell)
+    geometric = {
+        region.id: geometric_contacts(log, region.id, region.limits.reduced_mass_kg)
+        for region in cell.regions
+    }
     outcomes = []
     for r, region in enumerate(cell.regions):
         mine = [c for c in events if pair_region[c.pair] == r]
+        geo = geometric[region.id]
+        every = mine + (geo or [])
         outcomes.append(
             RegionOutcome(
                 id=region.id,
-                worst_contact_energy_J=max((c.energy_J for c in mine), default=0.0),
+                worst_contact_energy_J=max((c.energy_J for c in every), default=0.0),
                 e_max_J=region.limits.e_max_J,
-                max_contact_speed_m_s=max((c.speed_m_s for c in mine), default=0.0),
+                max_contact_speed_m_s=max((c.speed_m_s for c in every), default=0.0),
                 v_pfl_m_s=region.limits.v_pfl_m_s,
                 contacts=len(mine),
+                geometric_contacts=None if geo is None else len(geo),
+                worst_geometric_energy_J=None
+                if geo is None
+                else max((c.energy_J for c in geo), default=0.0),
             )
         )
     return RunResult(
@@ -373,7 +394,9 @@ def _write_timeseries(
             log.active[:, p : p + 1].astype(float),
         ]
     flags = [log.fallback, log.infeasible, log.outside_covering, log.ssm_stop]
-    table = np.hstack(cols + per_pair + [f[:, None].astype(float) for f in flags])
+    header += list(log.extra)
+    extra = [v[:, None] for v in log.extra.values()]
+    table = np.hstack(cols + per_pair + [f[:, None].astype(float) for f in flags] + extra)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".csv")
     with os.fdopen(fd, "w", newline="") as fh:
         writer = csv.writer(fh)

@@ -186,7 +186,8 @@ def test_panda_world_locks_the_fingers_and_maps_the_arm(panda: RobotModel) -> No
             after = world.drive(np.zeros(7))
         finger_q = [s[0] for s in pb.getJointStates(world.body_id, fingers, physicsClientId=cid)]
         np.testing.assert_allclose(finger_q, [0.02, 0.02], atol=1e-3)
-        np.testing.assert_allclose(after.q, q, atol=1e-3)
+        np.testing.assert_allclose(after.q, q, atol=1e-5)
+        np.testing.assert_allclose(after.qdot, 0.0, atol=1e-4)
 
 
 def test_panda_hand_distance_is_negative_inside_and_grows_outward(panda: RobotModel) -> None:
@@ -308,9 +309,9 @@ def test_dynamic_plant_tracks_a_constant_joint_velocity() -> None:
             np.testing.assert_allclose(q_next, q + qd_next * DT, atol=1e-9)
             q, qd = q_next, qd_next
             if k >= 20:  # 0.6 rad/s at 40 rad/s^2 takes 8 steps
-                np.testing.assert_allclose(qd, v, atol=2e-3)
+                np.testing.assert_allclose(qd, v, atol=1e-4)
         assert not any(plant.saturated)
-        assert max(plant.tracking_error[20:]) < 2e-3
+        assert max(plant.tracking_error[20:]) < 1e-4  # PyBullet's default solver: ~1e-3
 
 
 def test_dynamic_plant_reports_an_effort_limit_it_cannot_beat(tmp_path: Path) -> None:
@@ -323,6 +324,22 @@ def test_dynamic_plant_reports_an_effort_limit_it_cannot_beat(tmp_path: Path) ->
         assert all(plant.saturated)
         assert qd[0] < 0.1 * 10.0 * 10 * DT
         assert min(plant.tracking_error) > 0.01
+
+
+def test_dynamic_robot_passes_through_a_person_and_the_contact_is_measured(
+    tmp_path: Path,
+) -> None:
+    robot = RobotModel.from_urdf(_toy_urdf(tmp_path, effort1=50.0, effort2=50.0))
+    with PyBulletWorld(robot, [0.08], dt=DT, gravity=False) as world:
+        plant = DynamicPlant(world)
+        on_step, series = world_logger(world, np.tile([[[0.0, 0.9, 0.0]]], (400, 1, 1)))
+        q, qd = np.zeros(2), np.array([2.0, 0.0])  # the tip sweeps through the sphere at y
+        for k in range(400):
+            on_step(k, q)
+            q, qd = plant.step(q, qd, np.zeros(2))
+        assert series.min() < -0.1  # deep inside: the sphere did not push back
+        np.testing.assert_allclose(qd, [2.0, 0.0], atol=1e-3)
+        assert q[0] > 1.5  # past pi/2, where the tip crossed the sphere
 
 
 def test_dynamic_plant_resets_to_a_state_it_did_not_produce() -> None:
@@ -422,8 +439,8 @@ def test_dynamic_run_in_pybullet_follows_the_kinematic_one(
     plain = run(spec, safety, track, KinematicPlant(spec.dt))
     assert set(log.extra) == {"geom_d.arm", "dyn.saturated", "dyn.tracking_error_rad_s"}
     assert log.extra["dyn.saturated"].sum() == 0
-    assert log.extra["dyn.tracking_error_rad_s"].max() < 5e-3
-    assert np.max(np.abs(log.x_task - plain.x_task)) < 1e-3  # m
+    assert log.extra["dyn.tracking_error_rad_s"].max() < 1e-4
+    assert np.max(np.abs(log.x_task - plain.x_task)) < 1e-4  # m
     assert not np.array_equal(log.q, plain.q)  # really a different plant
 
 

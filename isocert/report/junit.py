@@ -1,0 +1,91 @@
+"""JUnit XML of a verdict: one test suite per check family, one test case per check.
+
+- a failed deciding check is a ``<failure>`` whose message is the check's sentence and whose
+  text lists its numbers;
+- a check that could not be made is an ``<error type="NotChecked">``;
+- a baseline check (nominal, pfl_conservative, ssm) is ``<skipped>``: it is reported for
+  comparison and does not decide the verdict, its outcome is in the message.
+
+No timestamps or host names are written, so the same verdict gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from isocert.verdict import FAMILIES, Check, Verdict
+
+
+def _numbers_text(check: Check) -> str:
+    return "\n".join(f"{k} = {v}" for k, v in check.numbers.items())
+
+
+def _suite_id(family: str) -> str:
+    return family.replace(" ", "_")
+
+
+def junit_xml(verdict: Verdict) -> bytes:
+    """The JUnit XML document (UTF-8 bytes) of ``verdict``."""
+    families = [f for f in FAMILIES if any(c.family == f for c in verdict.checks)]
+    root = ET.Element("testsuites", name="isocert compliance")
+    totals = {"tests": 0, "failures": 0, "errors": 0, "skipped": 0}
+    for family in families:
+        checks = [c for c in verdict.checks if c.family == family]
+        counts = {
+            "tests": len(checks),
+            "failures": sum(c.outcome == "fail" for c in checks),
+            "errors": sum(c.outcome == "not checked" for c in checks),
+            "skipped": sum(c.outcome == "baseline" for c in checks),
+        }
+        suite = ET.SubElement(
+            root,
+            "testsuite",
+            name=family,
+            **{k: str(v) for k, v in counts.items()},
+            time="0",
+        )
+        props = ET.SubElement(suite, "properties")
+        ET.SubElement(props, "property", name="verdict", value=verdict.status)
+        for c in checks:
+            case = ET.SubElement(
+                suite, "testcase", classname=f"isocert.{_suite_id(family)}", name=c.name, time="0"
+            )
+            if c.outcome == "fail":
+                ET.SubElement(
+                    case, "failure", message=c.message, type="ComplianceFailure"
+                ).text = _numbers_text(c)
+            elif c.outcome == "not checked":
+                ET.SubElement(case, "error", message=c.message, type="NotChecked")
+            elif c.outcome == "baseline":
+                held = "holds" if c.passed else "fails"
+                ET.SubElement(
+                    case,
+                    "skipped",
+                    message=f"baseline for comparison, does not decide the verdict ({held}): "
+                    f"{c.message}",
+                )
+            if c.numbers:
+                ET.SubElement(case, "system-out").text = f"{c.message}\n{_numbers_text(c)}"
+        for k in totals:
+            totals[k] += counts[k]
+    for k, v in totals.items():
+        root.set(k, str(v))
+    ET.indent(root)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+
+
+def write_junit(verdict: Verdict, path: Path) -> Path:
+    """Write ``junit_xml(verdict)`` to ``path`` atomically (temporary file + os.replace)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".xml")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(junit_xml(verdict))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

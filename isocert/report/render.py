@@ -1,0 +1,746 @@
+"""The compliance report of a results folder: report.html, report.pdf, junit.xml.
+
+Everything is read from the FILES of the folder (results.json, analysis.json, the safe-set
+figures, ``<run>/timeseries.csv``), so ``isocert report DIR`` re-renders any folder. A folder
+from ``isocert analyze`` (analysis.json only) gives a report on limits and coverings.
+
+report.html is one self-contained file: CSS inline, figures as PNG data URIs, no URL.
+report.pdf is the same HTML through WeasyPrint (print CSS, A4). Every file is written to a
+temporary file in the folder and renamed into place, so an interrupted render leaves the
+previous report intact. Same inputs give the same HTML except the line ``id="rendered"``.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import json
+import math
+import os
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from isocert.errors import IsocertError
+from isocert.report.figures_runs import (
+    RunSeries,
+    figure_distance_velocity,
+    figure_paths_3d,
+    figure_phase,
+    figure_positions,
+    phase_states,
+    png_bytes,
+    series_from_table,
+)
+from isocert.report.junit import write_junit
+from isocert.verdict import BASELINES, FAMILIES, Verdict, decide
+
+HERE = Path(__file__).resolve().parent
+SCHEMA_PATH = HERE / "results.schema.json"
+TEMPLATES = HERE / "templates"
+SAFESET_FIGURES = (
+    ("fig1_safe_set", "Safe operating region S with its bounds (paper Fig. 1)"),
+    ("fig3_covering", "Ellipse covering of S and a zoom near contact (paper Fig. 3)"),
+    ("fig4_barrier", "Barrier function h(d, v_rel) of the covering (paper Fig. 4)"),
+)
+#: Columns a timeseries.csv must have besides the per-pair ones.
+BASE_COLUMNS = ("t", "x_e.x", "x_e.y", "x_e.z", "x_ref.x", "x_nom.x")
+PAIR_COLUMNS = ("d", "v_rel", "h", "v_pfl", "v_max", "a_max", "active")
+#: The keys of analysis.json the report reads (no separate schema file: it is small).
+ANALYSIS_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["isocert_version", "cell", "robot", "limits", "pairs"],
+    "properties": {
+        "cell": {"type": "object", "required": ["name", "path"]},
+        "robot": {
+            "type": "object",
+            "required": ["urdf", "joints", "moving_mass_kg", "robot_mass_kg", "robot_mass_source"],
+        },
+        "limits": {"type": "array"},
+        "pairs": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["pair", "direction_source", "covering"],
+                "properties": {
+                    "covering": {
+                        "type": "object",
+                        "required": ["reference", "ellipses", "coverage", "outside_points"],
+                    }
+                },
+            },
+        },
+    },
+}
+
+
+class ReportError(IsocertError):
+    """A results folder cannot be reported on: a file is missing, unreadable or malformed."""
+
+
+@dataclass(frozen=True)
+class ReportFiles:
+    """What ``render_report`` wrote (pdf is None when not asked for) and the verdict."""
+
+    html: Path
+    pdf: Path | None
+    junit: Path
+    verdict: Verdict
+    html_seconds: float
+    pdf_seconds: float
+
+
+@dataclass(frozen=True)
+class FolderData:
+    """The JSON files of a results folder; either may be None, not both."""
+
+    folder: Path
+    results: Mapping[str, Any] | None
+    analysis: Mapping[str, Any] | None
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+
+
+def results_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of results.json."""
+    schema: dict[str, Any] = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+    return schema
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ReportError(f"{path}: cannot be read ({exc.strerror})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ReportError(
+            f"{path}: not valid JSON at line {exc.lineno}, column {exc.colno} ({exc.msg}); "
+            "re-run the command that wrote it"
+        ) from None
+
+
+def _validate(data: Any, schema: Mapping[str, Any], path: Path, fix: str) -> None:
+    import jsonschema
+
+    validator = jsonschema.Draft202012Validator(schema)
+    errors = sorted(validator.iter_errors(data), key=lambda e: list(e.absolute_path))
+    if errors:
+        shown = "; ".join(
+            f"{'/'.join(str(p) for p in e.absolute_path) or '(top level)'}: {e.message}"
+            for e in errors[:5]
+        )
+        more = f" (and {len(errors) - 5} more)" if len(errors) > 5 else ""
+        raise ReportError(f"{path}: does not match its schema: {shown}{more}; {fix}")
+
+
+def load_results(folder: Path) -> dict[str, Any]:
+    """results.json of ``folder``, validated against ``results.schema.json``.
+
+    Raises:
+        ReportError: the file is missing, not JSON, or does not match the schema.
+    """
+    path = folder / "results.json"
+    if not path.is_file():
+        raise ReportError(f"{path}: not found; make it with `isocert simulate CELL --out {folder}`")
+    data = _read_json(path)
+    _validate(data, results_schema(), path, "re-run `isocert simulate` with this isocert")
+    out: dict[str, Any] = data
+    return out
+
+
+def load_analysis(folder: Path) -> dict[str, Any] | None:
+    """analysis.json of ``folder`` (None if absent), checked for the keys the report reads.
+
+    Raises:
+        ReportError: the file exists but is not JSON or lacks a key the report needs.
+    """
+    path = folder / "analysis.json"
+    if not path.is_file():
+        return None
+    data = _read_json(path)
+    _validate(data, ANALYSIS_SCHEMA, path, "re-run `isocert analyze` with this isocert")
+    out: dict[str, Any] = data
+    return out
+
+
+def load_folder(folder: Path) -> FolderData:
+    """results.json and analysis.json of ``folder`` (at least one must exist).
+
+    Raises:
+        ReportError: neither file exists, or one is malformed.
+    """
+    if not folder.is_dir():
+        raise ReportError(f"{folder}: not a folder; pass the --out folder of isocert simulate")
+    has_results = (folder / "results.json").is_file()
+    analysis = load_analysis(folder)
+    if not has_results and analysis is None:
+        raise ReportError(
+            f"{folder}: neither results.json nor analysis.json found; run "
+            f"`isocert simulate CELL --out {folder}` (or `isocert analyze`) first"
+        )
+    results = load_results(folder) if has_results else None
+    return FolderData(folder, results, analysis)
+
+
+def folder_verdict(folder: Path) -> Verdict:
+    """The verdict of a results folder (the CLI's exit code: ``verdict.exit_code``)."""
+    data = load_folder(folder)
+    return decide(data.results, data.analysis)
+
+
+def load_timeseries(folder: Path, run: str, pairs: Sequence[str]) -> RunSeries | None:
+    """``<folder>/<run>/timeseries.csv`` as a RunSeries; None if the file is absent.
+
+    Raises:
+        ReportError: a column is missing or a value is not a finite number.
+    """
+    path = folder / run / "timeseries.csv"
+    if not path.is_file():
+        return None
+    with path.open(newline="", encoding="utf-8") as fh:
+        header = next(csv.reader(fh), [])
+    need = list(BASE_COLUMNS) + [f"{p}.{c}" for p in pairs for c in PAIR_COLUMNS]
+    missing = [c for c in need if c not in header]
+    if missing:
+        raise ReportError(
+            f"{path}: missing columns {', '.join(missing[:6])}"
+            f"{' ...' if len(missing) > 6 else ''}; it does not belong to results.json's "
+            "pairs, re-run `isocert simulate`"
+        )
+    try:
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise ReportError(f"{path}: not numeric CSV ({exc})") from None
+    if table.shape[0] == 0 or table.shape[1] != len(header) or not np.isfinite(table).all():
+        raise ReportError(
+            f"{path}: {table.shape[0]} rows x {table.shape[1]} columns for a header of "
+            f"{len(header)}, or non-finite values; re-run `isocert simulate`"
+        )
+    return series_from_table(run, header, table, pairs)
+
+
+# ---------------------------------------------------------------------------------------------
+# Formatting: every number with its unit
+
+
+def num(x: Any, unit: str = "", digits: int = 4) -> str:
+    """``x`` to ``digits`` significant digits with its unit; '—' for None."""
+    if x is None:
+        return "—"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, int):
+        s = str(x)
+    else:
+        v = float(x)
+        if not math.isfinite(v):
+            s = str(v)
+        elif abs(v) >= 10**digits:
+            s = f"{v:.0f}"
+        elif v != 0.0 and abs(v) < 1e-3:
+            s = f"{v:.{digits - 1}e}"
+        else:
+            s = f"{v:.{digits}g}"
+    return f"{s}\u00a0{unit}" if unit else s  # never break a number from its unit
+
+
+def _data_uri(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
+def _file_uri(path: Path) -> str | None:
+    return _data_uri(path.read_bytes()) if path.is_file() else None
+
+
+# ---------------------------------------------------------------------------------------------
+# The view model: plain dicts of strings for the template
+
+
+def _cell_rows(data: FolderData) -> list[tuple[str, str]]:
+    r, a = data.results, data.analysis
+    if r is not None:
+        c = r["cell"]
+        s = r["settings"]
+        rows = [
+            ("Cell", f"{c['name']} — {c.get('description') or 'no description'}"),
+            ("Cell file", f"{c['path']} (SHA-256 {c['sha256']})"),
+            ("Robot URDF", f"{c['urdf']} (SHA-256 {c['urdf_sha256']})"),
+            ("Joints", f"{len(c['joints'])}: {', '.join(c['joints'])}"),
+            ("Joint speed limits q̇_max", _list(c["joint_velocity_limit_rad_s"], "rad/s")),
+            (
+                "Joint acceleration limits q̈_max",
+                _list(c["joint_acceleration_limit_rad_s2"], "rad/s²"),
+            ),  # fmt: skip
+            ("Payload m_l", num(c["payload_kg"], "kg")),
+            ("Moving mass M", num(c["moving_mass_kg"], "kg")),
+            ("Robot mass m_r", f"{num(c['robot_mass_kg'], 'kg')} ({c['robot_mass_source']})"),
+            (
+                "Control points",
+                ", ".join(
+                    f"{p['frame']} (r_e = {num(p['radius_m'], 'm')})" for p in c["control_points"]
+                ),
+            ),  # fmt: skip
+            (
+                "Body regions",
+                ", ".join(f"{g['id']} (r_h = {num(g['radius_m'], 'm')})" for g in c["regions"]),
+            ),  # fmt: skip
+            ("Pairs", ", ".join(r["pairs"])),
+            ("Human motion", r["human"]["source"]),
+            ("Sensing", _sensing(s["sensing"])),
+            (
+                "Controller",
+                f"dt = {num(s['controller']['dt'], 's')}, "
+                f"K_P = {num(s['controller']['kp'], '1/s²')}, "
+                f"K_D = {num(s['controller']['kd'], '1/s')}",
+            ),  # fmt: skip
+            ("Safety filter", _safety(s["safety"])),
+            (
+                "Simulation",
+                f"mode {r['mode']}, step {num(r['dt_s'], 's')}, seed {r['seed']}, "
+                f"QP solver {r['solver']}",
+            ),  # fmt: skip
+            ("Cycle time", s["cycle_time_definition"]),
+            ("isocert version", str(r["isocert_version"])),
+            ("Results created", str(r.get("created", "not recorded"))),
+            ("Command line", str(r.get("command", "not recorded"))),
+        ]
+        return rows
+    an = a or {}
+    rob = an["robot"]
+    return [
+        ("Cell", f"{an['cell']['name']}"),
+        ("Cell file", f"{an['cell']['path']} (hash not recorded in analysis.json)"),
+        ("Robot URDF", f"{rob['urdf']} (hash not recorded in analysis.json)"),
+        ("Joints", f"{len(rob['joints'])}: {', '.join(rob['joints'])}"),
+        ("Moving mass M", num(rob["moving_mass_kg"], "kg")),
+        ("Robot mass m_r", f"{num(rob['robot_mass_kg'], 'kg')} ({rob['robot_mass_source']})"),
+        ("Pairs", ", ".join(p["pair"] for p in an["pairs"])),
+        ("isocert version", str(an["isocert_version"])),
+        ("Results created", "not recorded (an `isocert analyze` folder: no results.json)"),
+        ("Command line", "not recorded"),
+    ]
+
+
+def _list(values: Sequence[float], unit: str) -> str:
+    if values and all(v == values[0] for v in values):
+        return f"{num(values[0], unit)} for all {len(values)} joints"
+    return ", ".join(num(v) for v in values) + f" {unit}"
+
+
+def _sensing(s: Mapping[str, Any]) -> str:
+    return (
+        f"{num(s['rate_hz'], 'Hz')}, noise {num(s['noise_std'], 'm')} (1σ), "
+        f"latency {num(s['latency'], 's')}, margin {num(s.get('margin', 0.0), 'm')}"
+    )
+
+
+def _safety(s: Mapping[str, Any]) -> str:
+    gammas = ", ".join(num(g) for g in s["gamma"])
+    return (
+        f"{s['filter']}; γ = {gammas} 1/s; braking curve {s['braking']} (v* = "
+        f"{num(s['v_star'], 'm/s')}); set {s['set']}; {s['ellipses']} ellipses"
+    )
+
+
+LIMIT_FIELDS = (
+    ("force_N", "F_max", "N"),
+    ("stiffness_N_per_m", "k", "N/m"),
+    ("human_mass_kg", "m_h", "kg"),
+    ("robot_mass_kg", "m_r", "kg"),
+    ("reduced_mass_kg", "μ", "kg"),
+    ("v_pfl_m_s", "v_PFL", "m/s"),
+    ("e_max_J", "E_max", "J"),
+    ("published_e_max_J", "E (Table A.4)", "J"),
+)
+
+
+def _limits(data: FolderData) -> list[dict[str, Any]]:
+    limits = (data.results or {}).get("limits") or (data.analysis or {}).get("limits") or []
+    out = []
+    for lim in limits:
+        src = lim.get("sources", {})
+        out.append(
+            {
+                "id": lim["id"],
+                "region": lim["region"] or "inline (cell file)",
+                "contact": lim["contact"].replace("_", "-"),
+                "values": [num(lim[k], u) for k, _, u in LIMIT_FIELDS],
+                "sources": [
+                    (sym, num(lim[k], u), src.get(k, "not recorded")) for k, sym, u in LIMIT_FIELDS
+                ],
+            }
+        )
+    return out
+
+
+def _pair_folder(folder: Path, index: int, pair: str) -> Path:
+    """Where ``isocert.analysis.write_analysis`` put the figures of the index-th pair."""
+    return folder if index == 0 else folder / "pairs" / pair.replace(":", "_")
+
+
+def _coverings(data: FolderData) -> list[dict[str, Any]]:
+    if data.analysis is None:
+        return []
+    out = []
+    for i, p in enumerate(data.analysis["pairs"]):
+        cov, ref = p["covering"], p["covering"]["reference"]
+        where = _pair_folder(data.folder, i, p["pair"])
+        figures = []
+        for stem, caption in SAFESET_FIGURES:
+            uri = _file_uri(where / f"{stem}.png")
+            figures.append({"stem": stem, "caption": caption, "uri": uri,
+                            "file": str((where / f"{stem}.png").relative_to(data.folder))})  # fmt: skip
+        m_u = p.get("configuration_effective_mass_kg")
+        out.append(
+            {
+                "pair": p["pair"],
+                "cells": [
+                    num(ref["v_pfl"], "m/s"),
+                    num(ref["v_max"], "m/s"),
+                    (num(ref["a_max"], "m/s²"), "(clipped)") if ref["a_max_clipped"]
+                    else num(ref["a_max"], "m/s²"),
+                    num(ref["d_max"], "m"),
+                    str(len(cov["ellipses"])),
+                    f"{100 * float(cov['coverage']):.2f} %",
+                    str(cov["outside_points"]),
+                    num(m_u, "kg") if m_u is not None else "singular",
+                ],
+                "direction": p["direction_source"],
+                "braking": f"{ref['braking']}, set {ref['set']}",
+                "figures": figures,
+            }
+        )
+    return out
+
+
+def _nominal_walk(data: FolderData) -> list[list[str]]:
+    walk = (data.analysis or {}).get("nominal_trajectory")
+    if not walk:
+        return []
+    return [
+        [
+            p["pair"],
+            (f"{num(p['v_max_m_s']['min'], 'm/s')} –", num(p["v_max_m_s"]["max"], "m/s")),
+            (f"{num(p['a_max_m_s2']['min'], 'm/s²')} –", num(p["a_max_m_s2"]["max"], "m/s²")),
+            num(p["min_distance_m"], "m"),
+            f"{100 * float(p['would_be_active_fraction']):.1f} %",
+        ]
+        for p in walk["pairs"]
+    ]
+
+
+def _worst_region(run: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    return max(run["regions"], key=lambda g: float(g["energy_ratio"]), default=None)
+
+
+def _runs(results: Mapping[str, Any]) -> dict[str, Any]:
+    perf, safety = [], []
+    regions = [lim["id"] for lim in results["limits"]]
+    energy = []
+    for r in results["runs"]:
+        inv = r["invariance"]
+        decides = "no (baseline)" if r["method"] in BASELINES else "yes"
+        cycle = (
+            num(r["cycle_time_s"], "s")
+            if r["cycle_time_s"] is not None
+            else ("not completed", f"in {num(r['sim_time_s'], 's')}")
+        )
+        perf.append(
+            [
+                r["name"],
+                r["method"],
+                num(r["gamma"], "1/s") if r["gamma"] is not None else "—",
+                cycle,
+                f"{num(r['time_scale'], '', 3)}×",
+                num(r["path_deviation_m"]["max"], "m"),
+                num(r["min_distance_m"], "m"),
+                decides,
+            ]
+        )
+        worst = _worst_region(r)
+        safety.append(
+            [
+                r["name"],
+                (f"{float(worst['energy_ratio']):.3f} E_max", f"({worst['id']})")
+                if worst and worst["contacts"]
+                else "no contact",
+                num(worst["worst_contact_energy_J"], "J") if worst else "—",
+                (str(r["contacts"]), f"({r['sustained_contacts']} sustained)"),
+                f"{inv['steps_outside_safe_set']} / {inv['active_steps']}",
+                num(inv["worst_safe_set_margin_m_s"], "m/s"),
+                str(inv["steps_outside_covering"]),
+                str(inv["infeasible_steps"]),
+                str(inv["fallback_steps"]),
+            ]
+        )
+        by_id = {g["id"]: g for g in r["regions"]}
+        energy.append(
+            [r["name"]]
+            + [
+                (
+                    num(by_id[g]["worst_contact_energy_J"], "J", 3),
+                    f"({float(by_id[g]['energy_ratio']):.2f} E_max)",
+                )
+                if g in by_id
+                else "—"
+                for g in regions
+            ]
+        )
+    return {"perf": perf, "safety": safety, "energy": energy, "regions": regions}
+
+
+def _run_figures(data: FolderData) -> list[dict[str, Any]]:
+    results = data.results
+    if results is None:
+        return []
+    safety = results["settings"]["safety"]
+    out = []
+    for r in results["runs"]:
+        series = load_timeseries(data.folder, r["name"], results["pairs"])
+        entry: dict[str, Any] = {"name": r["name"], "figures": [], "notes": []}
+        out.append(entry)
+        if series is None:
+            entry["notes"].append(
+                f"{r['name']}/timeseries.csv not found: this run's figures are omitted."
+            )
+            continue
+        figs = entry["figures"]
+        human = (
+            "The human's path is drawn (dashed red)."
+            if series.human
+            else "The human's path is not recorded in timeseries.csv and is not drawn."
+        )
+        figs.append(_fig(figure_paths_3d(series), f"Fig. 5 style: nominal (solid) and executed "
+                         f"(dashed) paths of the task point, {r['name']}. {human}"))  # fmt: skip
+        dev = r["path_deviation_m"]
+        figs.append(_fig(figure_positions(series), (
+            f"Fig. 6 style: task-point x, y, z against the nominal (dashed), {r['name']}; yellow: "
+            f"a pair active. Deviation from the nominal path: max {num(dev['max'], 'm')}, "
+            f"RMS {num(dev['rms'], 'm')}."
+        )))  # fmt: skip
+        quiet = []
+        for pair in series.pairs:
+            states = phase_states(pair, safety)
+            if states.d.size == 0 and not (pair.d <= 0.0).any():
+                quiet.append(pair.name)
+                continue
+            n_out = int((~states.inside).sum())
+            figs.append(_fig(figure_distance_velocity(series, pair), (
+                f"Fig. 7 style: distance d, relative velocity v_rel, -v_PFL "
+                f"({num(float(pair.v_pfl.max()), 'm/s')}) and the adaptive -v_max, pair "
+                f"{pair.name}; minimum d {num(float(pair.d.min()), 'm')}."
+            )))  # fmt: skip
+            figs.append(_fig(figure_phase(series, pair, states, safety), (
+                f"Phase portrait of pair {pair.name}: {states.d.size} steps within d_max, "
+                f"{n_out} outside S by this CSV (results.json counts "
+                f"{r['invariance']['steps_outside_safe_set']} steps outside S over all pairs). "
+                "The grey band spans -B(d) = -max(v_PFL, min(v_cap, c(d))) between the "
+                "tightest and loosest v_max, a_max of those steps."
+            )))  # fmt: skip
+        if quiet:
+            entry["notes"].append(
+                f"Pairs never within d_max of their safe set: {', '.join(quiet)} "
+                "(no distance or phase figure)."
+            )
+    return out
+
+
+def _fig(fig: Any, caption: str) -> dict[str, str]:
+    return {"uri": _data_uri(png_bytes(fig)), "caption": caption}
+
+
+def _assumptions(data: FolderData) -> list[str]:
+    from isocert.checks import SUSTAINED_CONTACT_S
+
+    r, a = data.results, data.analysis
+    cell = (r or {}).get("cell")
+    robot = cell or (a or {}).get("robot", {})
+    M = robot.get("moving_mass_kg")
+    m_l = (cell or {}).get("payload_kg", 0.0)
+    out = []
+    if M is not None:
+        iso = float(M) / 2.0 + float(m_l)
+        out.append(
+            f"Robot mass: m_r = {num(robot['robot_mass_kg'], 'kg')} ({robot['robot_mass_source']})."
+            f" The ISO/TS 15066 simplification m_r = M/2 + m_l gives {num(iso, 'kg')} with "
+            f"M = {num(M, 'kg')} and m_l = {num(m_l, 'kg')}; the configuration-dependent "
+            "effective mass m_u along u_s is listed with the coverings but not used for v_PFL."
+        )
+    out.append(
+        "Transient contact: F_max = 2 × the quasi-static force of ISO/TS 15066 Table A.2 "
+        "(clause A.3.2), except where the cell overrides it (see the sources above); where "
+        "transient contact is not permissible (skull, face) v_PFL = 0."
+    )
+    out.append(
+        "Contact energy: E = ½ μ v² with v the largest approach speed during a contact and "
+        "the step before it, compared with E_max = F_max² / (2k) (eq. 1), not with the "
+        "published Table A.4 energies."
+    )
+    radii = ""
+    if cell:
+        radii = (
+            " (control points: "
+            + ", ".join(f"{p['frame']} {num(p['radius_m'], 'm')}" for p in cell["control_points"])
+            + "; regions: "
+            + ", ".join(f"{g['id']} {num(g['radius_m'], 'm')}" for g in cell["regions"])
+            + ")"
+        )
+    out.append(
+        "Point-sphere model: each control point and each body region is a sphere around one "
+        f"point{radii}; d is the distance between sphere surfaces. Robot links between "
+        "control points and body parts without a region are not checked."
+    )
+    mode = (r or {}).get("mode", "not simulated")
+    out.append(
+        f"Simulation mode {mode}: a kinematic simulation executes the commanded joint "
+        "accelerations exactly and cannot measure contact forces. Quasi-static (clamping) "
+        f"forces are therefore not checked: contacts longer than {SUSTAINED_CONTACT_S:g} s are "
+        "flagged as sustained and fail the verdict."
+    )
+    out.append(
+        "Forward invariance is measured on the true human motion at every step: a step is "
+        "outside S when an active pair's (d, v_rel) is below -B(d) of that step's bounds "
+        "v_max, a_max (eqs. 12, 13); the controller's own counts (outside the covering, "
+        "infeasible, fallback) are reported beside."
+    )
+    out.append(
+        "Not checked: pressure limits (p_max of Table A.2; v_PFL is force-based), the "
+        "feasibility of the ZCBF condition under the joint bounds beyond the infeasible steps "
+        "counted, coverings other than the one at the initial configuration (the run uses "
+        "scaled copies of normalised coverings), sensor or controller faults, and any "
+        "human motion other than the one simulated."
+    )
+    out.append(
+        "Baselines (nominal, pfl_conservative, ssm) are simulated against the same human "
+        "motion for comparison; they do not decide the verdict."
+    )
+    return out
+
+
+def _checks_table(verdict: Verdict) -> list[dict[str, Any]]:
+    return [
+        {
+            "family": f,
+            "rows": [(c.name, c.outcome, c.message) for c in verdict.checks if c.family == f],
+        }
+        for f in FAMILIES
+        if any(c.family == f for c in verdict.checks)
+    ]
+
+
+def report_context(data: FolderData, verdict: Verdict, rendered: str) -> dict[str, Any]:
+    """Everything the template shows, as strings (figures as PNG data URIs)."""
+    name = (
+        data.results["cell"]["name"]
+        if data.results is not None
+        else (data.analysis or {})["cell"]["name"]
+    )
+    return {
+        "title": f"isocert compliance report — {name}",
+        "cell_name": name,
+        "rendered": rendered,
+        "verdict": verdict,
+        "has_results": data.results is not None,
+        "has_analysis": data.analysis is not None,
+        "cell_rows": _cell_rows(data),
+        "limits": _limits(data),
+        "limit_headers": [(sym, f"[{u}]") for _, sym, u in LIMIT_FIELDS],
+        "coverings": _coverings(data),
+        "nominal_walk": _nominal_walk(data),
+        "runs": _runs(data.results) if data.results is not None else None,
+        "run_figures": _run_figures(data),
+        "assumptions": _assumptions(data),
+        "checks": _checks_table(verdict),
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# Rendering and writing
+
+
+def render_html(data: FolderData, verdict: Verdict, rendered: str) -> str:
+    """The self-contained report HTML; ``rendered`` is the timestamp line's text."""
+    from jinja2 import Environment, FileSystemLoader, StrictUndefined, select_autoescape
+
+    env = Environment(
+        loader=FileSystemLoader(TEMPLATES),
+        autoescape=select_autoescape(["html", "j2"]),
+        undefined=StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    return env.get_template("report.html.j2").render(report_context(data, verdict, rendered))
+
+
+def _fetcher() -> Any:
+    """WeasyPrint URL fetcher for data: URIs only (the report must not need the network)."""
+    try:
+        from weasyprint.urls import URLFetcher
+    except ImportError:  # WeasyPrint < 68 takes a function
+        from weasyprint import default_url_fetcher
+
+        def fetch(url: str, *args: Any, **kwargs: Any) -> Any:
+            if not url.startswith("data:"):
+                raise ReportError(f"report.pdf: the HTML refers to {url!r}; only data: URIs")
+            return default_url_fetcher(url, *args, **kwargs)
+
+        return fetch
+    return URLFetcher(allowed_protocols={"data"}, fail_on_errors=True)
+
+
+def html_to_pdf(html: str) -> bytes:
+    """report.pdf bytes from the report HTML with WeasyPrint (print CSS, A4)."""
+    from weasyprint import HTML
+
+    pdf: bytes = HTML(string=html, url_fetcher=_fetcher()).write_pdf()
+    return pdf
+
+
+def _atomic_write(path: Path, data: bytes) -> Path:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_verdict_json(verdict: Verdict, path: Path) -> Path:
+    """The verdict and every check as JSON (for ``--json PATH``), written atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(verdict.to_json(), indent=2, allow_nan=False) + "\n"
+    return _atomic_write(path, text.encode("utf-8"))
+
+
+def render_report(folder: Path, *, pdf: bool = True) -> ReportFiles:
+    """Write report.html, report.pdf (if ``pdf``) and junit.xml into ``folder``.
+
+    Raises:
+        ReportError: the folder has no readable results.json / analysis.json, or a file in
+            it is malformed.
+    """
+    data = load_folder(folder)
+    verdict = decide(data.results, data.analysis)
+    t0 = time.perf_counter()
+    stamp = datetime.now(UTC).isoformat(timespec="seconds")
+    html = render_html(data, verdict, f"Report rendered {stamp} by isocert")
+    html_path = _atomic_write(folder / "report.html", html.encode("utf-8"))
+    t1 = time.perf_counter()
+    pdf_path = _atomic_write(folder / "report.pdf", html_to_pdf(html)) if pdf else None
+    t2 = time.perf_counter()
+    junit = write_junit(verdict, folder / "junit.xml")
+    return ReportFiles(html_path, pdf_path, junit, verdict, t1 - t0, t2 - t1)

@@ -1,0 +1,408 @@
+"""The compliance verdict: pure functions on the loaded results.json and analysis.json dicts.
+
+Rules (what decides PASS or FAIL):
+
+- FAIL if any run of the ``zcbf`` method has a region whose worst contact energy exceeds
+  E_max, or an active step outside the safe set S, or a sustained contact (longer than
+  ``isocert.checks.SUSTAINED_CONTACT_S``: quasi-static, its force cannot be judged by a
+  kinematic simulation); if a covering has boundary samples outside S; or if a region's
+  limits do not satisfy eqs. 1, 3 and 5 with the numbers recorded beside them.
+- The baselines (nominal, pfl_conservative, ssm) are checked the same way for comparison but
+  do not decide the verdict. With ``safety.filter: none`` the zcbf runs are unfiltered and
+  still decide it: such a cell fails on their contact energies.
+- A check that could not be made (no zcbf run, no analysis.json, no results.json) makes the
+  verdict INCOMPLETE, never PASS. FAIL wins over INCOMPLETE.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Literal
+
+from isocert.checks import SUSTAINED_CONTACT_S
+
+Status = Literal["PASS", "FAIL", "INCOMPLETE"]
+Number = float | int | str | bool | None
+
+#: Check families, in report and JUnit order.
+FAMILIES = ("region limits", "covering", "invariance", "contact energy", "sustained contact")
+#: Methods that only serve as a comparison.
+BASELINES = ("nominal", "pfl_conservative", "ssm")
+#: Relative tolerance of the recomputed eqs. 1, 3, 5 (the JSON carries full float precision).
+LIMITS_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Check:
+    """One check of one family.
+
+    Attributes:
+        family: one of ``FAMILIES``.
+        name: what was checked, e.g. ``zcbf_gamma15/arm``.
+        passed: True if the check was made and held (False if it failed or was not made).
+        message: a sentence citing the numbers, with units.
+        numbers: the numbers behind the message (SI, unit in the key), read-only.
+        decisive: False for the baselines (reported, not deciding the verdict).
+        checked: False if the check could not be made (missing run or file).
+    """
+
+    family: str
+    name: str
+    passed: bool
+    message: str
+    numbers: Mapping[str, Number] = field(default_factory=lambda: MappingProxyType({}))
+    decisive: bool = True
+    checked: bool = True
+
+    @property
+    def outcome(self) -> Literal["pass", "fail", "not checked", "baseline"]:
+        if not self.checked:
+            return "not checked"
+        if not self.decisive:
+            return "baseline"
+        return "pass" if self.passed else "fail"
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "family": self.family,
+            "name": self.name,
+            "passed": self.passed,
+            "checked": self.checked,
+            "decisive": self.decisive,
+            "message": self.message,
+            "numbers": dict(self.numbers),
+        }
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """PASS / FAIL / INCOMPLETE with the reasons (sentences citing numbers) and every check."""
+
+    passed: bool
+    status: Status
+    reasons: tuple[str, ...]
+    checks: tuple[Check, ...]
+
+    @property
+    def exit_code(self) -> int:
+        """0 PASS, 1 FAIL or INCOMPLETE (the CLI's code for a failed compliance check)."""
+        return 0 if self.passed else 1
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "status": self.status,
+            "passed": self.passed,
+            "reasons": list(self.reasons),
+            "checks": [c.to_json() for c in self.checks],
+        }
+
+
+def _check(
+    family: str,
+    name: str,
+    passed: bool,
+    message: str,
+    numbers: Mapping[str, Number] | None = None,
+    *,
+    decisive: bool = True,
+    checked: bool = True,
+) -> Check:
+    return Check(
+        family,
+        name,
+        passed and checked,
+        message,
+        MappingProxyType(dict(numbers or {})),
+        decisive,
+        checked,
+    )
+
+
+def _missing(family: str, name: str, message: str) -> Check:
+    return _check(family, name, False, message, checked=False)
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+def _g(x: float, digits: int = 3) -> str:
+    return f"{x:.{digits}g}"
+
+
+# ---------------------------------------------------------------------------------------------
+# Region limits (eqs. 1, 3, 5)
+
+
+def limit_checks(limits: Sequence[Mapping[str, Any]] | None) -> list[Check]:
+    """Each region's mu, v_PFL and E_max recomputed from F_max, k, m_h, m_r (eqs. 1, 3, 5)."""
+    if not limits:
+        return [
+            _missing(
+                "region limits",
+                "limits",
+                "No region limits were found (neither results.json nor analysis.json has "
+                "'limits'), so v_PFL and E_max could not be checked.",
+            )
+        ]
+    out = []
+    for lim in limits:
+        F, k = float(lim["force_N"]), float(lim["stiffness_N_per_m"])
+        m_h, m_r = float(lim["human_mass_kg"]), float(lim["robot_mass_kg"])
+        mu = 1.0 / (1.0 / m_h + 1.0 / m_r)
+        v_pfl = F / math.sqrt(mu * k)
+        e_max = F * F / (2.0 * k)
+        got = {
+            "mu": float(lim["reduced_mass_kg"]),
+            "v_PFL": float(lim["v_pfl_m_s"]),
+            "E_max": float(lim["e_max_J"]),
+        }
+        want = {"mu": mu, "v_PFL": v_pfl, "E_max": e_max}
+        units = {"mu": "kg", "v_PFL": "m/s", "E_max": "J"}
+        bad = [
+            q for q in want if not math.isclose(got[q], want[q], rel_tol=LIMITS_RTOL, abs_tol=1e-15)
+        ]
+        head = f"{lim['id']}: F_max {_g(F)} N, k {_g(k, 6)} N/m, m_h {_g(m_h)} kg, m_r {_g(m_r)} kg"
+        if bad:
+            diffs = ", ".join(
+                f"{q} recorded {_g(got[q], 6)} {units[q]} but eqs. give {_g(want[q], 6)} {units[q]}"
+                for q in bad
+            )
+            msg = f"{head}: {diffs}; the limits file or the cell is inconsistent."
+        else:
+            msg = (
+                f"{head} give mu = {_g(mu, 4)} kg, v_PFL = {_g(v_pfl, 4)} m/s, "
+                f"E_max = {_g(e_max, 4)} J (eqs. 3, 5, 1), as recorded."
+            )
+        numbers = {
+            "force_N": F,
+            "stiffness_N_per_m": k,
+            "human_mass_kg": m_h,
+            "robot_mass_kg": m_r,
+            "reduced_mass_kg": got["mu"],
+            "v_pfl_m_s": got["v_PFL"],
+            "e_max_J": got["E_max"],
+        }
+        out.append(_check("region limits", str(lim["id"]), not bad, msg, numbers))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Coverings (analysis.json)
+
+
+def covering_checks(analysis: Mapping[str, Any] | None) -> list[Check]:
+    """Every pair's covering must have no boundary sample outside S (inner approximation)."""
+    if analysis is None:
+        return [
+            _missing(
+                "covering",
+                "coverings",
+                "No analysis.json: the ellipse coverings were not checked "
+                "(run `isocert analyze` or `isocert simulate`, which writes it).",
+            )
+        ]
+    pairs = analysis.get("pairs") or []
+    if not pairs:
+        return [_missing("covering", "coverings", "analysis.json lists no pairs to check.")]
+    out = []
+    for p in pairs:
+        cov = p["covering"]
+        n_out, frac = int(cov["outside_points"]), float(cov["coverage"])
+        n = len(cov["ellipses"])
+        ok = n_out == 0
+        verb = "no boundary sample" if ok else f"{n_out} boundary samples"
+        msg = (
+            f"{p['pair']}: covering of {n} ellipses at the initial configuration has {verb} "
+            f"outside S (coverage {100 * frac:.2f} % of S)"
+            + ("." if ok else "; an ellipse leaves S, so h > 0 does not imply safety.")
+        )
+        numbers = {"outside_points": n_out, "coverage": frac, "ellipses": n}
+        out.append(_check("covering", str(p["pair"]), ok, msg, numbers))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Runs (results.json)
+
+
+def _run_checks(run: Mapping[str, Any], *, decisive: bool, unfiltered: bool) -> list[Check]:
+    name = str(run["name"])
+    tag = " (unfiltered: safety.filter is none)" if unfiltered else ""
+    kw = {"decisive": decisive}
+    out = []
+    inv = run["invariance"]
+    n_out, active = int(inv["steps_outside_safe_set"]), int(inv["active_steps"])
+    margin = inv["worst_safe_set_margin_m_s"]
+    ctrl = (
+        f"controller: {inv['steps_outside_covering']} steps outside the covering, "
+        f"{inv['infeasible_steps']} infeasible, {inv['fallback_steps']} fallback"
+    )
+    if n_out == 0:
+        where = (
+            f"worst margin {margin:+.3g} m/s"
+            if margin is not None
+            else "no pair ever came within d_max"
+        )
+        msg = f"{name}{tag}: 0 of {active} active steps outside S ({where}; {ctrl})."
+    else:
+        msg = (
+            f"{name}{tag}: {n_out} of {active} active steps outside S, first at "
+            f"{inv['first_outside_safe_set_s']:.3f} s, worst margin {margin:+.3g} m/s ({ctrl})."
+        )
+    numbers = {
+        "steps_outside_safe_set": n_out,
+        "active_steps": active,
+        "worst_safe_set_margin_m_s": margin,
+        "steps_outside_covering": int(inv["steps_outside_covering"]),
+        "infeasible_steps": int(inv["infeasible_steps"]),
+        "fallback_steps": int(inv["fallback_steps"]),
+    }
+    out.append(_check("invariance", name, n_out == 0, msg, numbers, **kw))
+
+    for reg in run["regions"]:
+        e, e_max = float(reg["worst_contact_energy_J"]), float(reg["e_max_J"])
+        ok = e <= e_max
+        ratio = float(reg["energy_ratio"])
+        n = int(reg["contacts"])
+        if n == 0:
+            msg = f"{name}{tag}: no contact with {reg['id']} (0 J <= E_max {_g(e_max)} J)."
+        else:
+            rel = "<=" if ok else ">"
+            msg = (
+                f"{name}{tag}: worst contact energy on {reg['id']} {_g(e)} J {rel} E_max "
+                f"{_g(e_max)} J ({ratio:.2f} E_max; {_plural(n, 'contact')}, fastest "
+                f"{_g(float(reg['max_contact_speed_m_s']))} m/s against v_PFL "
+                f"{_g(float(reg['v_pfl_m_s']))} m/s)."
+            )
+        numbers = {
+            "worst_contact_energy_J": e,
+            "e_max_J": e_max,
+            "energy_ratio": ratio,
+            "contacts": n,
+            "max_contact_speed_m_s": float(reg["max_contact_speed_m_s"]),
+            "v_pfl_m_s": float(reg["v_pfl_m_s"]),
+        }
+        out.append(_check("contact energy", f"{name}/{reg['id']}", ok, msg, numbers, **kw))
+
+    events = run["contact_events"]
+    sustained = int(run["sustained_contacts"])
+    longest = max((float(c["duration_s"]) for c in events), default=0.0)
+    if sustained == 0:
+        msg = f"{name}{tag}: {len(events)} contacts, none longer than {SUSTAINED_CONTACT_S:g} s" + (
+            f" (longest {longest:.3g} s)." if events else "."
+        )
+    else:
+        msg = (
+            f"{name}{tag}: {sustained} of {_plural(len(events), 'contact')} lasted longer than "
+            f"{SUSTAINED_CONTACT_S:g} s (longest {longest:.3g} s): sustained contact is "
+            "quasi-static and a kinematic simulation cannot measure its force."
+        )
+    numbers = {
+        "sustained_contacts": sustained,
+        "contacts": len(events),
+        "longest_contact_s": longest,
+        "sustained_threshold_s": SUSTAINED_CONTACT_S,
+    }
+    out.append(_check("sustained contact", name, sustained == 0, msg, numbers, **kw))
+    return out
+
+
+def run_checks(results: Mapping[str, Any] | None) -> list[Check]:
+    """Invariance, contact energy per region and sustained contacts, for every run."""
+    if results is None:
+        msg = (
+            "No results.json: nothing was simulated, so forward invariance, contact energy "
+            "and sustained contacts were not checked (run `isocert simulate`)."
+        )
+        return [_missing(f, "runs", msg) for f in FAMILIES[2:]]
+    unfiltered = results["settings"]["safety"]["filter"] == "none"
+    runs = results["runs"]
+    out: list[Check] = []
+    if not any(r["method"] == "zcbf" for r in runs):
+        methods = ", ".join(r["name"] for r in runs) or "none"
+        msg = (
+            f"No zcbf run in results.json (runs: {methods}), so the safety filter's "
+            "invariance, contact energy and sustained contacts were not checked; add zcbf "
+            "to sim.methods."
+        )
+        out += [_missing(f, "zcbf", msg) for f in FAMILIES[2:]]
+    for r in runs:
+        zcbf = r["method"] == "zcbf"
+        out += _run_checks(r, decisive=zcbf, unfiltered=zcbf and unfiltered)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The verdict
+
+
+def decide(results: Mapping[str, Any] | None, analysis: Mapping[str, Any] | None = None) -> Verdict:
+    """The verdict from the loaded results.json and analysis.json (either may be None)."""
+    limits = (results or {}).get("limits") or (analysis or {}).get("limits")
+    checks = limit_checks(limits) + covering_checks(analysis) + run_checks(results)
+    order = {f: i for i, f in enumerate(FAMILIES)}
+    checks.sort(key=lambda c: order[c.family])  # stable: keeps run order inside a family
+    return verdict_of(checks, unfiltered=_unfiltered(results))
+
+
+def _unfiltered(results: Mapping[str, Any] | None) -> bool:
+    return results is not None and results["settings"]["safety"]["filter"] == "none"
+
+
+def verdict_of(checks: Iterable[Check], *, unfiltered: bool = False) -> Verdict:
+    """Status and reasons from the checks (FAIL > INCOMPLETE > PASS)."""
+    checks = tuple(checks)
+    decisive = [c for c in checks if c.decisive]
+    failed = [c for c in decisive if c.checked and not c.passed]
+    missing = [c for c in decisive if not c.checked]
+    reasons: list[str] = []
+    if unfiltered:
+        reasons.append(
+            "safety.filter is none: the zcbf runs ran without the safety filter, and their "
+            "contact energies decide the verdict."
+        )
+    # One sentence per missing file or run, not one per family it blocks.
+    missing_msgs = list(dict.fromkeys(c.message for c in missing))
+    if failed:
+        status: Status = "FAIL"
+        reasons += [c.message for c in failed] + missing_msgs
+    elif missing or not decisive:
+        status = "INCOMPLETE"
+        reasons += missing_msgs or ["No check could be made."]
+        n_ok = sum(c.checked for c in decisive)
+        if n_ok:
+            reasons.append(f"The {n_ok} checks that could be made passed.")
+    else:
+        status = "PASS"
+        reasons += _pass_reasons(decisive)
+    return Verdict(status == "PASS", status, tuple(reasons), checks)
+
+
+def _pass_reasons(checks: Sequence[Check]) -> list[str]:
+    """The deciding numbers of a PASS: worst energy, invariance, contacts per run; totals."""
+    out = []
+    fam = {f: [c for c in checks if c.family == f] for f in FAMILIES}
+    runs = list(dict.fromkeys(c.name for c in fam["invariance"]))
+    for run in runs:
+        energy = [c for c in fam["contact energy"] if c.name.split("/")[0] == run]
+        if energy:
+            worst = max(energy, key=lambda c: float(c.numbers["energy_ratio"] or 0.0))
+            out.append(worst.message)
+        out += [c.message for c in fam["invariance"] + fam["sustained contact"] if c.name == run]
+    if fam["covering"]:
+        n = len(fam["covering"])
+        low = min(float(c.numbers["coverage"] or 0.0) for c in fam["covering"])
+        which = "The covering lies" if n == 1 else f"All {n} coverings lie"
+        out.append(
+            f"{which} inside S (0 boundary samples outside; lowest coverage "
+            f"{100 * low:.2f} %)."
+        )
+    if fam["region limits"]:
+        n = len(fam["region limits"])
+        which = "The limits of the region agree" if n == 1 else f"The limits of all {n} regions agree"
+        out.append(f"{which} with eqs. 1, 3 and 5.")
+    return out
