@@ -14,7 +14,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/isocert analyze cells/ur5_paper.yaml --out reports/ur5_paper
+	$(BIN)/isocert simulate cells/ur5_paper.yaml --gamma 1 15 --report --out reports/ur5_paper
+	@echo "report: reports/ur5_paper/report.html and reports/ur5_paper/report.pdf"
 
 test: $(STAMP)
 	$(BIN)/ruff check isocert tests benchmarks

@@ -31,7 +31,8 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-console = Console()
+# Tables need room: when output is not a terminal (CI logs), do not squeeze them to 80 columns.
+console = Console(width=None if sys.stdout.isatty() else 140)
 err_console = Console(stderr=True)
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
@@ -125,30 +126,114 @@ def validate(cell: CellArg) -> None:
     )
 
 
+ReportOpt = Annotated[
+    bool,
+    typer.Option("--report", help="Also write report.html, report.pdf and junit.xml in --out."),
+]
+JunitOpt = Annotated[
+    Path | None, typer.Option("--junit", help="Write the JUnit XML of the checks to this path.")
+]
+VerdictJsonOpt = Annotated[
+    Path | None,
+    typer.Option("--json", help="Write the verdict and its checks as JSON to this path."),
+]
+NoPdfOpt = Annotated[bool, typer.Option("--no-pdf", help="With --report: HTML only, no PDF.")]
+
+
 @app.command()
 def analyze(
     cell: CellArg,
     out: Annotated[
         Path, typer.Option("--out", help="Output folder for analysis.json and the figures.")
     ] = Path("reports"),
-    as_json: JsonOpt = False,
+    report: ReportOpt = False,
+    junit: JunitOpt = None,
+    verdict_json: VerdictJsonOpt = None,
+    no_pdf: NoPdfOpt = False,
 ) -> None:
-    """Limits, safe set and ellipse covering of every pair, with the paper's Figs. 1, 3 and 4."""
+    """Limits, safe set and ellipse covering of every pair, with the paper's Figs. 1, 3 and 4.
+
+    Exit code 1 if a check fails (a covering leaves the safe set); the analysis alone
+    simulates nobody, so its verdict is at best INCOMPLETE, which still exits 0 here.
+    """
     from isocert.analysis import analyze_cell, write_analysis
     from isocert.build import load_cell
 
     loaded = _run(lambda: load_cell(cell))
     result = _run(lambda: analyze_cell(loaded))
     written = _run(lambda: write_analysis(result, out))
-    if as_json:
-        _print_json(result.to_json())
-        return
     _print_cell_limits(
         [r.limits.to_json() for r in loaded.regions],
         f"PFL limits of {cell} (m_r = {loaded.robot_mass_kg:.3f} kg, {loaded.robot_mass_source})",
     )
     _print_coverings(result.to_json())
     console.print(f"wrote {len(written)} file(s) to {out}/ (analysis.json and figures)")
+    verdict = _outputs(out, report=report, junit=junit, verdict_json=verdict_json, pdf=not no_pdf)
+    if verdict.status == "FAIL":
+        raise typer.Exit(EXIT_FAIL)
+
+
+@app.command()
+def report(
+    folder: Annotated[
+        Path, typer.Argument(help="A results folder of `isocert simulate` or `isocert analyze`.")
+    ],
+    junit: JunitOpt = None,
+    verdict_json: VerdictJsonOpt = None,
+    no_pdf: NoPdfOpt = False,
+) -> None:
+    """Re-render report.html, report.pdf and junit.xml from a results folder.
+
+    Exit code 0 PASS, 1 FAIL or INCOMPLETE, 2 if the folder cannot be read.
+    """
+    verdict = _outputs(folder, report=True, junit=junit, verdict_json=verdict_json, pdf=not no_pdf)
+    raise typer.Exit(verdict.exit_code)
+
+
+def _outputs(
+    folder: Path, *, report: bool, junit: Path | None, verdict_json: Path | None, pdf: bool
+) -> Any:
+    """Render what was asked for; returns the verdict (computed in every case)."""
+    from isocert.report.junit import write_junit
+    from isocert.report.render import folder_verdict, render_report, write_verdict_json
+
+    if report:
+        files = _run(lambda: render_report(folder, pdf=pdf))
+        verdict = files.verdict
+        shown = [files.html] + ([files.pdf] if files.pdf else [])
+        console.print(f"report: {', '.join(str(p) for p in shown)}")
+    else:
+        verdict = _run(lambda: folder_verdict(folder))
+    if junit is not None:
+        _run(lambda: write_junit(verdict, junit))
+    if verdict_json is not None:
+        _run(lambda: write_verdict_json(verdict, verdict_json))
+    colour = {"PASS": "green", "FAIL": "red"}.get(verdict.status, "yellow")
+    console.print(f"verdict: [bold {colour}]{verdict.status}[/]")
+    for reason in verdict.reasons[:8]:
+        console.print(f"  - {escape(reason)}", highlight=False)
+    return verdict
+
+
+@app.command()
+def init(
+    path: Annotated[Path, typer.Argument(help="Cell file to write.")] = Path("cell.yaml"),
+    example: Annotated[
+        str,
+        typer.Option("--example", help="Template: ur5_paper (default) or panda_pick_place."),
+    ] = "ur5_paper",
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+) -> None:
+    """Write a commented cell file to start from (a bundled cell; its URDF copied beside it).
+
+    Then: `isocert simulate cell.yaml --report` gives a first report.
+    """
+    from isocert.templates import write_example
+
+    written = _run(lambda: write_example(example, path, force=force))
+    for p in written:
+        console.print(f"wrote {p}")
+    console.print(f"next: isocert simulate {path} --report --out reports/{path.stem}")
 
 
 @app.command(
@@ -179,9 +264,16 @@ def simulate(
     duration: Annotated[
         float | None, typer.Option("--duration", help="Horizon of every run, s.")
     ] = None,
-    as_json: JsonOpt = False,
+    report: ReportOpt = False,
+    junit: JunitOpt = None,
+    verdict_json: VerdictJsonOpt = None,
+    no_pdf: NoPdfOpt = False,
 ) -> None:
-    """Run the task against the human motion: nominal, PFL-conservative, SSM and ZCBF per gamma."""
+    """Run the task against the human motion: nominal, PFL-conservative, SSM and ZCBF per gamma.
+
+    Writes results.json, analysis.json, the figures and <run>/timeseries.csv to --out.
+    Exit code 0 PASS, 1 FAIL or INCOMPLETE (a check failed or could not be made), 2 bad input.
+    """
     from isocert.analysis import analyze_cell, write_analysis
     from isocert.build import load_cell
     from isocert.covering import CoveringCache
@@ -205,11 +297,10 @@ def simulate(
     )
     _run(lambda: write_analysis(analysis, out))
     _run(lambda: write_results(result, out, _meta()))
-    if as_json:
-        _print_json(result.to_json())
-        return
     _print_runs(result.to_json())
     console.print(f"wrote results.json and {len(result.runs)} time series to {out}/")
+    verdict = _outputs(out, report=report, junit=junit, verdict_json=verdict_json, pdf=not no_pdf)
+    raise typer.Exit(verdict.exit_code)
 
 
 def _meta() -> dict[str, Any]:

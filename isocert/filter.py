@@ -20,6 +20,7 @@ and never returns NaN: a failed solve falls back too.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -29,7 +30,7 @@ from numpy.typing import NDArray
 from isocert.covering import Covering, CoveringCache
 from isocert.qp import INACTIVE, QpBackend, QpProblem
 from isocert.robot import PointKinematics
-from isocert.safeset import Braking, Kind, SafeSetParams, braking_bound, make_safe_set
+from isocert.safeset import Braking, Kind, SafeSetParams, make_safe_set
 from isocert.zcbf import (
     PairGeometry,
     barrier_terms,
@@ -118,6 +119,7 @@ class SafetyFilter:
         self.qddot_max = np.asarray(qddot_max, dtype=float)
         self.q_lower = np.asarray(q_lower, dtype=float)
         self.q_upper = np.asarray(q_upper, dtype=float)
+        self._two_amax = 2.0 * self.qddot_max
         self.backend = backend
         self.settings = settings
         self.cache = cache if cache is not None else CoveringCache(settings.ellipses)
@@ -129,11 +131,12 @@ class SafetyFilter:
         velocity box for the next step, then braking room before the position limits.
         A lower-priority bound never pushes past a higher-priority one, so lb <= ub."""
         dt, amax = self.settings.dt, self.qddot_max
-        lb = np.clip((-self.qdot_max - qdot) / dt, -amax, amax)
-        ub = np.clip((self.qdot_max - qdot) / dt, -amax, amax)
+        # np.minimum/np.maximum rather than np.clip: this runs every 2 ms (clip is 4x slower).
+        lb = np.minimum(np.maximum((-self.qdot_max - qdot) / dt, -amax), amax)
+        ub = np.minimum(np.maximum((self.qdot_max - qdot) / dt, -amax), amax)
         # Speed that can still be braked to zero before the limit: sqrt(2 a (q_u - q)).
-        room_up = np.sqrt(2.0 * amax * np.maximum(self.q_upper - q, 0.0))
-        room_dn = np.sqrt(2.0 * amax * np.maximum(q - self.q_lower, 0.0))
+        room_up = np.sqrt(self._two_amax * np.maximum(self.q_upper - q, 0.0))
+        room_dn = np.sqrt(self._two_amax * np.maximum(q - self.q_lower, 0.0))
         ub = np.maximum(np.minimum(ub, (room_up - qdot) / dt), lb)
         lb = np.minimum(np.maximum(lb, (-room_dn - qdot) / dt), ub)
         return lb, ub
@@ -163,19 +166,16 @@ class SafetyFilter:
         geo, uJ, u_drift, v_max, a_max = self.pair_bounds(kin, qdot, human_position, human_velocity)
         u_a_h = np.einsum("pi,pi->p", geo.u_s, human_acceleration[pr.region_index])
 
-        D = np.empty((P, s.ellipses))
-        V, A, B = np.empty_like(D), np.empty_like(D), np.empty_like(D)
-        d_max = np.empty(P)
-        clipped = False
-        sets = []
-        for p in range(P):
-            params = self.safe_set(p, float(v_max[p]), float(a_max[p]))
-            sets.append(params)
-            clipped |= params.a_max_clipped
-            cov = self.cache.scaled(params)
-            self.coverings[p] = cov
-            D[p], V[p], A[p], B[p] = cov.D, cov.V, cov.a, cov.b
-            d_max[p] = params.d_max
+        sets = [self.safe_set(p, float(v_max[p]), float(a_max[p])) for p in range(P)]
+        covs = [self.cache.scaled(params) for params in sets]
+        self.coverings[:] = covs
+        clipped = any(params.a_max_clipped for params in sets)
+        d_max = np.array([params.d_max for params in sets])
+        if P == 1:  # no copies: views of the one covering
+            D, V, A, B = covs[0].D[None], covs[0].V[None], covs[0].a[None], covs[0].b[None]
+        else:
+            D = np.stack([c.D for c in covs])
+            V, A, B = (np.stack([getattr(c, k) for c in covs]) for k in ("V", "a", "b"))
         terms = barrier_terms(geo.d, geo.v, D, V, A, B)
         rows = cbf_rows(geo, terms, uJ, u_drift, u_a_h, s.gamma)
 
@@ -300,7 +300,10 @@ class SafetyFilter:
         u_drift = np.einsum("pi,pi->p", geo.u_s, kin.drift[ci])
         abs_uJ = np.abs(uJ)
         v_max = abs_uJ @ self.qdot_max
-        a_max = u_drift + np.einsum("pj,pj->p", abs_uJ, self._braking_room(uJ, qdot))
+        if self.settings.braking_accel == "paper":
+            a_max = u_drift + abs_uJ @ self.qddot_max
+        else:
+            a_max = u_drift + (abs_uJ * self._braking_room(uJ, qdot)).sum(axis=1)
         return geo, uJ, u_drift, v_max, a_max
 
     def safe_set(self, pair: int, v_max: float, a_max: float) -> SafeSetParams:
@@ -319,9 +322,8 @@ class SafetyFilter:
         )
 
     def _braking_room(self, uJ: FloatArray, qdot: FloatArray) -> FloatArray:
-        """Per-pair, per-joint acceleration credited to braking along +u_s [rad/s^2] (P, n)."""
-        if self.settings.braking_accel == "paper":
-            return np.broadcast_to(self.qddot_max, uJ.shape)
+        """Per-pair, per-joint acceleration credited to braking along +u_s [rad/s^2] (P, n),
+        for ``braking_accel = "velocity_box"``."""
         # Braking along +u_s drives joint j in the direction sign((u_s^T J)_j); a joint near its
         # velocity limit in that direction has only the room the velocity box leaves it.
         direction = np.sign(uJ)
@@ -386,8 +388,16 @@ def _predicted_exit(
     v_next = geo.v + accel * dt
     d_next = geo.d + v_next * dt
     for p in np.flatnonzero(active):
-        params = sets[p]
-        bound = float(braking_bound(np.array([max(float(d_next[p]), 0.0)]), params)[0])
-        if v_next[p] < -bound:
+        if v_next[p] < -_bound(sets[p], float(d_next[p])):
             return int(p)
     return -1
+
+
+def _bound(p: SafeSetParams, d: float) -> float:
+    """B(d) of ``isocert.safeset.braking_bound`` for one distance, in plain floats."""
+    d = max(d, 0.0)
+    if p.braking == "paper":
+        c = p.v_star + math.sqrt(2.0 * p.a_max * d)
+    else:
+        c = math.sqrt(p.v_star * p.v_star + 2.0 * p.a_max * d)
+    return max(p.v_pfl, min(p.v_cap, c))

@@ -193,6 +193,12 @@ def run(
     final = spec.reference.final_position
     done_at: int | None = None
     settle_steps = round(SETTLE_S / dt)
+    # Ideal sensing and no guard band: the filter's own pair states are the true ones.
+    ideal = (
+        np.array_equal(human.seen_position, human.true_position)
+        and np.array_equal(human.seen_velocity, human.true_velocity)
+        and np.array_equal(safety.pairs.radius, safety.pairs.true_radius)
+    )
     for k in range(T):
         t = k * dt
         kin = robot.point_kinematics(q, qdot, spec.frame_ids)
@@ -210,7 +216,11 @@ def run(
         if stop:
             lb, ub = safety.boxes(q, qdot)
             qddot = np.clip(-qdot / dt, lb, ub)
-        if P:
+        if P and ideal and result.d.shape[0] == P:  # the controller saw the truth
+            log.d[k], log.v_rel[k] = result.d, result.v_rel
+            log.v_max[k], log.a_max[k] = result.v_max, result.a_max
+            log.h[k], log.active[k] = result.h, result.active
+        elif P:
             geo, _, _, v_max_t, a_max_t = safety.pair_bounds(
                 kin, qdot, human.true_position[k], human.true_velocity[k], true_radius=True
             )

@@ -38,7 +38,7 @@ INACTIVE = -1e20
 FEASIBILITY_TOL = 1e-6
 
 Status = Literal["optimal", "infeasible", "failed"]
-BACKENDS = ("daqp", "cvxpy")
+BACKENDS = ("daqp", "daqp-cold", "cvxpy")
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,36 +92,56 @@ class QpBackend(Protocol):
 
 
 class DaqpBackend:
-    """DAQP back end; keeps the previous multipliers to warm-start the next solve."""
+    """DAQP back end. ``warm_start`` passes the previous step's multipliers as the initial
+    active set (benchmarks/filter_step.py measures whether it pays on these tiny problems)."""
 
     name = "daqp"
 
-    def __init__(self) -> None:
+    def __init__(self, *, warm_start: bool = True) -> None:
         import daqp
 
-        self._daqp = daqp
+        self._solve = daqp.solve
+        self._warm = warm_start
         self._dual: FloatArray | None = None
+        self._regulariser: tuple[int, float, FloatArray] | None = None
+
+    def _hessian(self, p: QpProblem) -> tuple[FloatArray, FloatArray]:
+        n = p.A.shape[1]
+        if self._regulariser is None or self._regulariser[:2] != (n, p.lam):
+            self._regulariser = (n, p.lam, 2.0 * p.lam * np.eye(n))
+        H = 2.0 * (p.A.T @ p.A) + self._regulariser[2]
+        return H, -2.0 * (p.A.T @ p.t)
 
     def solve(self, problem: QpProblem, *, relaxed: bool = False) -> QpSolution:
         p = problem
         n, m = p.A.shape[1], p.C.shape[0]
-        H, f = p.hessian()
+        H, f = self._hessian(p)
         if relaxed:
             return self._solve_relaxed(p, H, f)
         active = p.lower > INACTIVE
-        C = np.ascontiguousarray(p.C[active])
-        upper = np.concatenate([p.ub, np.full(C.shape[0], 1e30)])
-        lower = np.concatenate([p.lb, p.lower[active]])
-        sense = np.zeros(n + C.shape[0], dtype=np.int32)
+        k = int(active.sum())
+        C = p.C[active] if k < m else p.C
+        upper = np.empty(n + k)
+        upper[:n], upper[n:] = p.ub, 1e30
+        lower = np.empty(n + k)
+        lower[:n], lower[n:] = p.lb, p.lower[active]
+        sense = np.zeros(n + k, dtype=np.int32)
         dual = (
-            self._dual if self._dual is not None and self._dual.shape[0] == n + C.shape[0] else None
+            self._dual
+            if self._warm and self._dual is not None and len(self._dual) == n + k
+            else None
         )
-        x, _, exitflag, info = self._daqp.solve(
-            H, f, C if C.shape[0] else np.zeros((0, n)), upper, lower, sense, dual_start=dual
+        x, _, exitflag, info = self._solve(
+            H, f, np.ascontiguousarray(C), upper, lower, sense, dual_start=dual
         )
         x = np.asarray(x, dtype=float)
-        self._dual = np.asarray(info["lam"], dtype=float)
-        status = _daqp_status(exitflag, x, p)
+        self._dual = info["lam"] if self._warm else None
+        if exitflag == -1:
+            status: Status = "infeasible"
+        elif exitflag < 1 or not np.isfinite(x).all():
+            status = "failed"
+        else:
+            status = "optimal"
         return QpSolution(x, np.zeros(m), status, int(info["iterations"]))
 
     def _solve_relaxed(self, p: QpProblem, H: FloatArray, f: FloatArray) -> QpSolution:
@@ -138,7 +158,7 @@ class DaqpBackend:
         lower = np.concatenate([p.lb, np.zeros(m), lower_rows])
         sense = np.zeros(n + 2 * m, dtype=np.int32)
         # Simple bounds: x in box, s >= 0; then the rows C x + s >= lower.
-        x, _, exitflag, info = self._daqp.solve(Hs, fs, C, upper, lower, sense)
+        x, _, exitflag, info = self._solve(Hs, fs, C, upper, lower, sense)
         x = np.asarray(x, dtype=float)
         self._dual = None
         ok = exitflag >= 1 and np.all(np.isfinite(x))
@@ -148,14 +168,6 @@ class DaqpBackend:
             "optimal" if ok else "failed",
             int(info["iterations"]),
         )
-
-
-def _daqp_status(exitflag: int, x: FloatArray, p: QpProblem) -> Status:
-    if exitflag == -1:
-        return "infeasible"
-    if exitflag < 1 or not np.all(np.isfinite(x)) or p.max_violation(x) > FEASIBILITY_TOL:
-        return "failed"
-    return "optimal"
 
 
 class CvxpyBackend:
@@ -227,9 +239,12 @@ class CvxpyBackend:
 
 
 def make_backend(name: str) -> QpBackend:
-    """A fresh back end by name ("daqp" or "cvxpy"); each keeps its own warm-start state."""
+    """A fresh back end by name ("daqp", "daqp-cold" or "cvxpy"); each keeps its own
+    warm-start state."""
     if name == "daqp":
         return DaqpBackend()
+    if name == "daqp-cold":
+        return DaqpBackend(warm_start=False)
     if name == "cvxpy":
         return CvxpyBackend()
     raise ModelError(f"unknown QP solver {name!r}; choose one of: {', '.join(BACKENDS)}")

@@ -398,11 +398,12 @@ def _pass_reasons(checks: Sequence[Check]) -> list[str]:
         low = min(float(c.numbers["coverage"] or 0.0) for c in fam["covering"])
         which = "The covering lies" if n == 1 else f"All {n} coverings lie"
         out.append(
-            f"{which} inside S (0 boundary samples outside; lowest coverage "
-            f"{100 * low:.2f} %)."
+            f"{which} inside S (0 boundary samples outside; lowest coverage {100 * low:.2f} %)."
         )
     if fam["region limits"]:
         n = len(fam["region limits"])
-        which = "The limits of the region agree" if n == 1 else f"The limits of all {n} regions agree"
+        which = (
+            "The limits of the region agree" if n == 1 else f"The limits of all {n} regions agree"
+        )
         out.append(f"{which} with eqs. 1, 3 and 5.")
     return out

@@ -101,10 +101,10 @@ def barrier_terms(
     ed = (d[:, None] - D) / a  # (P, n)
     ev = (v[:, None] - V) / b
     hi = 1.0 - ed * ed - ev * ev
-    inside_i = hi > 0.0
-    h = np.where(inside_i, hi, 0.0).sum(axis=1)
-    w_d = np.where(inside_i, -2.0 * ed / a, 0.0).sum(axis=1)
-    w_v = np.where(inside_i, -2.0 * ev / b, 0.0).sum(axis=1)
+    mask = hi > 0.0  # the ellipses that contain the state
+    h = (hi * mask).sum(axis=1)
+    w_d = -2.0 * ((ed / a) * mask).sum(axis=1)
+    w_v = -2.0 * ((ev / b) * mask).sum(axis=1)
     return BarrierTerms(h, w_d, w_v, h > 0.0)
 
 

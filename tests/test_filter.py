@@ -56,7 +56,7 @@ def test_infeasible_problem_gives_flagged_relaxed_solution(name: str) -> None:
 
 
 def test_unknown_backend_names_the_choices() -> None:
-    with pytest.raises(Exception, match="daqp, cvxpy"):
+    with pytest.raises(Exception, match="daqp, daqp-cold, cvxpy"):
         make_backend("gurobi")
 
 

@@ -2,7 +2,9 @@
 
 Input is one run's ``timeseries.csv`` as a :class:`RunSeries` (SI units). Each ``figure_*``
 returns a matplotlib ``Figure`` (no pyplot state, Agg backend, sized for an A4 text width of
-about 17 cm); :func:`svg_bytes` and :func:`png_bytes` serialise it deterministically.
+about 17 cm); :func:`png_bytes` serialises it deterministically (Agg rasterises the same
+figure to the same pixels; no software or date metadata). PNG rather than SVG: WeasyPrint
+draws PNG exactly as the browser does, and the time series stay small.
 """
 
 from __future__ import annotations
@@ -27,8 +29,6 @@ BoolArray = NDArray[np.bool_]
 
 #: Width of every figure [in]: the A4 text width (210 mm - 2 x 20 mm margins).
 WIDTH_IN = 6.7
-#: Salt of matplotlib's SVG ids, so the same figure always gives the same bytes.
-SVG_SALT = "isocert-report"
 COLORS = {
     "nominal": "#1f4fd1",
     "executed": "#1f4fd1",
@@ -238,8 +238,9 @@ def figure_paths_3d(series: RunSeries) -> Figure:
         a.plot(*nom[:, dims].T, color=COLORS["nominal"], lw=1.6, label="nominal path")
         a.plot(*exe[:, dims].T, color=COLORS["executed"], lw=1.2, ls="--", label="executed path")
         for region, path in series.human.items():
-            a.plot(*path[:, dims].T, color=COLORS["human"], lw=1.2, ls="--",
-                   label=f"human {region}")  # fmt: skip
+            a.plot(
+                *path[:, dims].T, color=COLORS["human"], lw=1.2, ls="--", label=f"human {region}"
+            )
         a.plot(*exe[0, dims], "ko", ms=4, label="start")
         a.plot(*exe[-1, dims], "ks", ms=4, mfc="none", label="end")
     pts += list(series.human.values())
@@ -272,15 +273,26 @@ def figure_positions(series: RunSeries) -> Figure:
         _spans(ax, series.t, active, COLORS["active"], "a pair active (person near)")
         ax.plot(series.t, series.x_nom[:, i], color="k", ls="--", lw=1.0, label="nominal")
         if show_ref:
-            ax.plot(series.t, series.x_ref[:, i], color=COLORS["reference"], ls=":", lw=1.0,
-                    label="run's own reference (time-scaled or paused)")  # fmt: skip
+            ax.plot(
+                series.t,
+                series.x_ref[:, i],
+                color=COLORS["reference"],
+                ls=":",
+                lw=1.0,
+                label="run's own reference (time-scaled or paused)",
+            )
         ax.plot(series.t, series.x_e[:, i], color=COLORS["executed"], lw=1.2, label="executed")
         ax.set_ylabel(f"{axis} [m]", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time t [s]", fontsize=8)
-    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2 if show_ref else 3,
-                   fontsize=7, frameon=False)  # fmt: skip
+    axes[0].legend(
+        loc="lower left",
+        bbox_to_anchor=(0.0, 1.0),
+        ncol=2 if show_ref else 3,
+        fontsize=7,
+        frameon=False,
+    )
     fig.suptitle(f"{series.name}: task-point position (paper Fig. 6)", fontsize=9)
     return fig
 
@@ -297,8 +309,14 @@ def figure_distance_velocity(series: RunSeries, pair: PairSeries) -> Figure:
         ax.tick_params(labelsize=7)
     top.plot(t, pair.d, color=COLORS["d"], lw=1.2, label="distance d")
     if contact.any():
-        top.plot(t[contact], np.zeros(int(contact.sum())), "|", color="k", ms=7,
-                 label=f"contact, d <= 0 ({int(contact.sum())} steps)")  # fmt: skip
+        top.plot(
+            t[contact],
+            np.zeros(int(contact.sum())),
+            "|",
+            color="k",
+            ms=7,
+            label=f"contact, d <= 0 ({int(contact.sum())} steps)",
+        )
     top.axhline(0.0, color="k", lw=0.6)
     top.set_ylabel("d [m]", fontsize=8)
     bottom.plot(t, pair.v_rel, color=COLORS["v_rel"], lw=1.1, label="v_rel")
@@ -308,8 +326,14 @@ def figure_distance_velocity(series: RunSeries, pair: PairSeries) -> Figure:
     bottom.set_ylabel("velocity [m/s]", fontsize=8)
     bottom.set_xlabel("time t [s]", fontsize=8)
     for ax in (top, bottom):
-        ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=4, fontsize=7,
-                  frameon=False, borderaxespad=0.1)  # fmt: skip
+        ax.legend(
+            loc="lower left",
+            bbox_to_anchor=(0.0, 1.0),
+            ncol=4,
+            fontsize=7,
+            frameon=False,
+            borderaxespad=0.1,
+        )
     fig.suptitle(
         f"{series.name}, pair {pair.name}: distance and relative velocity (paper Fig. 7)",
         fontsize=9,
@@ -354,33 +378,56 @@ def figure_phase(
         dd = np.linspace(0.0, right, 400)
         if states.d.size:
             lo, hi = _bound_curves(dd, v_pfl, states, safety)
-            ax.fill_between(dd, lo, hi, color="#bbbbbb", alpha=0.6, lw=0,
-                            label="-B(d) over the run's v_max, a_max")  # fmt: skip
+            ax.fill_between(
+                dd,
+                lo,
+                hi,
+                color="#bbbbbb",
+                alpha=0.6,
+                lw=0,
+                label="-B(d) over the run's v_max, a_max",
+            )
             ax.plot(dd, lo, color="k", lw=0.8)
             ax.plot(dd, hi, color="k", lw=0.8)
-        ax.axhline(-v_pfl, color=COLORS["v_pfl"], ls=":", lw=1.2,
-                   label=f"-v_PFL = {-v_pfl:.3g} m/s")  # fmt: skip
+        ax.axhline(
+            -v_pfl, color=COLORS["v_pfl"], ls=":", lw=1.2, label=f"-v_PFL = {-v_pfl:.3g} m/s"
+        )
         ax.axvline(0.0, color="k", lw=0.8)
         ax.axhline(0.0, color="k", lw=0.4, alpha=0.6)
-        ax.scatter(states.d[ins], states.v_rel[ins], s=3, color=COLORS["inside"], alpha=0.6,
-                   lw=0, label=f"in S ({int(ins.sum())} steps)", rasterized=True)  # fmt: skip
-        ax.scatter(states.d[out], states.v_rel[out], s=9, color=COLORS["outside"], marker="x",
-                   lw=0.8, label=f"outside S ({int(out.sum())} steps)",
-                   rasterized=True)  # fmt: skip
+        ax.scatter(
+            states.d[ins],
+            states.v_rel[ins],
+            s=3,
+            color=COLORS["inside"],
+            alpha=0.6,
+            lw=0,
+            label=f"in S ({int(ins.sum())} steps)",
+            rasterized=True,
+        )
+        ax.scatter(
+            states.d[out],
+            states.v_rel[out],
+            s=9,
+            color=COLORS["outside"],
+            marker="x",
+            lw=0.8,
+            label=f"outside S ({int(out.sum())} steps)",
+            rasterized=True,
+        )
         ax.set_xlabel("distance d [m]", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     whole.set_xlim(d_lo - 0.03 * (d_hi - d_lo), d_hi)
     whole.set_ylabel("relative velocity v_rel [m/s]", fontsize=8)
     whole.set_title("all states within d_max", fontsize=8)
-    near = states.d <= d_zoom
+    near = np.abs(states.d) <= d_zoom  # deep penetrations stay in the whole view only
     z_lo = min(float(states.d[near].min()) if near.any() else 0.0, 0.0)
     zoom.set_xlim(z_lo - 0.05 * (d_zoom - z_lo), d_zoom)
     v_near = states.v_rel[near] if near.any() else np.zeros(1)
     bottom = min(float(v_near.min()), -1.3 * v_pfl, -0.05)
     top = max(float(v_near.max()), 0.5 * v_pfl, 0.05)
     zoom.set_ylim(bottom - 0.1 * (top - bottom), top + 0.1 * (top - bottom))
-    zoom.set_title(f"zoom: d <= {d_zoom * 1000:.3g} mm", fontsize=8)
+    zoom.set_title(f"zoom: |d| <= {d_zoom * 1000:.3g} mm", fontsize=8)
     handles, labels = whole.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=7, frameon=False)
     fig.suptitle(
@@ -392,16 +439,6 @@ def figure_phase(
 
 # ---------------------------------------------------------------------------------------------
 # Serialisation
-
-
-def svg_bytes(fig: Figure) -> bytes:
-    """The figure as SVG, byte-identical for identical figures (fixed id salt, no date)."""
-    import matplotlib
-
-    buf = io.BytesIO()
-    with matplotlib.rc_context({"svg.hashsalt": SVG_SALT}):
-        fig.savefig(buf, format="svg", metadata={"Date": None})
-    return buf.getvalue()
 
 
 def png_bytes(fig: Figure, dpi: int = 150) -> bytes:

@@ -40,13 +40,8 @@ def junit_xml(verdict: Verdict) -> bytes:
             "errors": sum(c.outcome == "not checked" for c in checks),
             "skipped": sum(c.outcome == "baseline" for c in checks),
         }
-        suite = ET.SubElement(
-            root,
-            "testsuite",
-            name=family,
-            **{k: str(v) for k, v in counts.items()},
-            time="0",
-        )
+        attrs = {"name": family} | {k: str(v) for k, v in counts.items()} | {"time": "0"}
+        suite = ET.SubElement(root, "testsuite", attrs)
         props = ET.SubElement(suite, "properties")
         ET.SubElement(props, "property", name="verdict", value=verdict.status)
         for c in checks:
@@ -74,7 +69,8 @@ def junit_xml(verdict: Verdict) -> bytes:
     for k, v in totals.items():
         root.set(k, str(v))
     ET.indent(root)
-    return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+    out: bytes = ET.tostring(root, encoding="utf-8", xml_declaration=True)
+    return out + b"\n"
 
 
 def write_junit(verdict: Verdict, path: Path) -> Path:

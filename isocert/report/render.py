@@ -80,6 +80,10 @@ ANALYSIS_SCHEMA: dict[str, Any] = {
 }
 
 
+#: A table cell: one unbreakable "number unit" text, or several, breakable between them.
+Cell = str | tuple[str, ...]
+
+
 class ReportError(IsocertError):
     """A results folder cannot be reported on: a file is missing, unreadable or malformed."""
 
@@ -280,20 +284,20 @@ def _cell_rows(data: FolderData) -> list[tuple[str, str]]:
             (
                 "Joint acceleration limits q̈_max",
                 _list(c["joint_acceleration_limit_rad_s2"], "rad/s²"),
-            ),  # fmt: skip
+            ),
             ("Payload m_l", num(c["payload_kg"], "kg")),
             ("Moving mass M", num(c["moving_mass_kg"], "kg")),
-            ("Robot mass m_r", f"{num(c['robot_mass_kg'], 'kg')} ({c['robot_mass_source']})"),
+            ("Robot mass m_r", f"{num(c['robot_mass_kg'], 'kg')}, from {c['robot_mass_source']}"),
             (
                 "Control points",
                 ", ".join(
                     f"{p['frame']} (r_e = {num(p['radius_m'], 'm')})" for p in c["control_points"]
                 ),
-            ),  # fmt: skip
+            ),
             (
                 "Body regions",
                 ", ".join(f"{g['id']} (r_h = {num(g['radius_m'], 'm')})" for g in c["regions"]),
-            ),  # fmt: skip
+            ),
             ("Pairs", ", ".join(r["pairs"])),
             ("Human motion", r["human"]["source"]),
             ("Sensing", _sensing(s["sensing"])),
@@ -302,13 +306,13 @@ def _cell_rows(data: FolderData) -> list[tuple[str, str]]:
                 f"dt = {num(s['controller']['dt'], 's')}, "
                 f"K_P = {num(s['controller']['kp'], '1/s²')}, "
                 f"K_D = {num(s['controller']['kd'], '1/s')}",
-            ),  # fmt: skip
+            ),
             ("Safety filter", _safety(s["safety"])),
             (
                 "Simulation",
                 f"mode {r['mode']}, step {num(r['dt_s'], 's')}, seed {r['seed']}, "
                 f"QP solver {r['solver']}",
-            ),  # fmt: skip
+            ),
             ("Cycle time", s["cycle_time_definition"]),
             ("isocert version", str(r["isocert_version"])),
             ("Results created", str(r.get("created", "not recorded"))),
@@ -323,7 +327,7 @@ def _cell_rows(data: FolderData) -> list[tuple[str, str]]:
         ("Robot URDF", f"{rob['urdf']} (hash not recorded in analysis.json)"),
         ("Joints", f"{len(rob['joints'])}: {', '.join(rob['joints'])}"),
         ("Moving mass M", num(rob["moving_mass_kg"], "kg")),
-        ("Robot mass m_r", f"{num(rob['robot_mass_kg'], 'kg')} ({rob['robot_mass_source']})"),
+        ("Robot mass m_r", f"{num(rob['robot_mass_kg'], 'kg')}, from {rob['robot_mass_source']}"),
         ("Pairs", ", ".join(p["pair"] for p in an["pairs"])),
         ("isocert version", str(an["isocert_version"])),
         ("Results created", "not recorded (an `isocert analyze` folder: no results.json)"),
@@ -398,8 +402,14 @@ def _coverings(data: FolderData) -> list[dict[str, Any]]:
         figures = []
         for stem, caption in SAFESET_FIGURES:
             uri = _file_uri(where / f"{stem}.png")
-            figures.append({"stem": stem, "caption": caption, "uri": uri,
-                            "file": str((where / f"{stem}.png").relative_to(data.folder))})  # fmt: skip
+            figures.append(
+                {
+                    "stem": stem,
+                    "caption": caption,
+                    "uri": uri,
+                    "file": str((where / f"{stem}.png").relative_to(data.folder)),
+                }
+            )
         m_u = p.get("configuration_effective_mass_kg")
         out.append(
             {
@@ -407,7 +417,8 @@ def _coverings(data: FolderData) -> list[dict[str, Any]]:
                 "cells": [
                     num(ref["v_pfl"], "m/s"),
                     num(ref["v_max"], "m/s"),
-                    (num(ref["a_max"], "m/s²"), "(clipped)") if ref["a_max_clipped"]
+                    (num(ref["a_max"], "m/s²"), "(clipped)")
+                    if ref["a_max_clipped"]
                     else num(ref["a_max"], "m/s²"),
                     num(ref["d_max"], "m"),
                     str(len(cov["ellipses"])),
@@ -423,7 +434,7 @@ def _coverings(data: FolderData) -> list[dict[str, Any]]:
     return out
 
 
-def _nominal_walk(data: FolderData) -> list[list[str]]:
+def _nominal_walk(data: FolderData) -> list[list[Cell]]:
     walk = (data.analysis or {}).get("nominal_trajectory")
     if not walk:
         return []
@@ -500,59 +511,73 @@ def _runs(results: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _run_figures(data: FolderData) -> list[dict[str, Any]]:
+    """Per run: Figs. 5, 6 and, per pair that came within d_max, Fig. 7 and the phase plot."""
     results = data.results
     if results is None:
         return []
-    safety = results["settings"]["safety"]
     out = []
     for r in results["runs"]:
         series = load_timeseries(data.folder, r["name"], results["pairs"])
-        entry: dict[str, Any] = {"name": r["name"], "figures": [], "notes": []}
-        out.append(entry)
         if series is None:
-            entry["notes"].append(
-                f"{r['name']}/timeseries.csv not found: this run's figures are omitted."
-            )
+            note = f"{r['name']}/timeseries.csv not found: this run's figures are omitted."
+            out.append({"name": r["name"], "figures": [], "notes": [note]})
             continue
-        figs = entry["figures"]
-        human = (
-            "The human's path is drawn (dashed red)."
-            if series.human
-            else "The human's path is not recorded in timeseries.csv and is not drawn."
-        )
-        figs.append(_fig(figure_paths_3d(series), f"Fig. 5 style: nominal (solid) and executed "
-                         f"(dashed) paths of the task point, {r['name']}. {human}"))  # fmt: skip
-        dev = r["path_deviation_m"]
-        figs.append(_fig(figure_positions(series), (
-            f"Fig. 6 style: task-point x, y, z against the nominal (dashed), {r['name']}; yellow: "
-            f"a pair active. Deviation from the nominal path: max {num(dev['max'], 'm')}, "
-            f"RMS {num(dev['rms'], 'm')}."
-        )))  # fmt: skip
-        quiet = []
-        for pair in series.pairs:
-            states = phase_states(pair, safety)
-            if states.d.size == 0 and not (pair.d <= 0.0).any():
-                quiet.append(pair.name)
-                continue
-            n_out = int((~states.inside).sum())
-            figs.append(_fig(figure_distance_velocity(series, pair), (
-                f"Fig. 7 style: distance d, relative velocity v_rel, -v_PFL "
-                f"({num(float(pair.v_pfl.max()), 'm/s')}) and the adaptive -v_max, pair "
-                f"{pair.name}; minimum d {num(float(pair.d.min()), 'm')}."
-            )))  # fmt: skip
-            figs.append(_fig(figure_phase(series, pair, states, safety), (
-                f"Phase portrait of pair {pair.name}: {states.d.size} steps within d_max, "
-                f"{n_out} outside S by this CSV (results.json counts "
-                f"{r['invariance']['steps_outside_safe_set']} steps outside S over all pairs). "
-                "The grey band spans -B(d) = -max(v_PFL, min(v_cap, c(d))) between the "
-                "tightest and loosest v_max, a_max of those steps."
-            )))  # fmt: skip
-        if quiet:
-            entry["notes"].append(
-                f"Pairs never within d_max of their safe set: {', '.join(quiet)} "
-                "(no distance or phase figure)."
-            )
+        out.append(_one_run(r, series, results["settings"]["safety"]))
     return out
+
+
+def _one_run(r: Mapping[str, Any], series: RunSeries, safety: Mapping[str, Any]) -> dict[str, Any]:
+    name, dev = r["name"], r["path_deviation_m"]
+    human = (
+        "The human's path is drawn (dashed red)."
+        if series.human
+        else "The human's path is not recorded in timeseries.csv and is not drawn."
+    )
+    figs = [
+        _fig(
+            figure_paths_3d(series),
+            f"Fig. 5 style: nominal (solid) and executed (dashed) paths of the task point, "
+            f"{name}. {human}",
+        ),
+        _fig(
+            figure_positions(series),
+            f"Fig. 6 style: task-point x, y, z against the nominal (dashed), {name}; yellow: a "
+            f"pair active. Deviation from the nominal path: max {num(dev['max'], 'm')}, "
+            f"RMS {num(dev['rms'], 'm')}.",
+        ),
+    ]
+    quiet = []
+    total_out = r["invariance"]["steps_outside_safe_set"]
+    for pair in series.pairs:
+        states = phase_states(pair, safety)
+        if states.d.size == 0 and not (pair.d <= 0.0).any():
+            quiet.append(pair.name)
+            continue
+        v_pfl, d_min = num(float(pair.v_pfl.max()), "m/s"), num(float(pair.d.min()), "m")
+        figs.append(
+            _fig(
+                figure_distance_velocity(series, pair),
+                f"Fig. 7 style: distance d, relative velocity v_rel, -v_PFL ({v_pfl}) and the "
+                f"adaptive -v_max, pair {pair.name}; minimum d {d_min}.",
+            )
+        )
+        figs.append(
+            _fig(
+                figure_phase(series, pair, states, safety),
+                f"Phase portrait of pair {pair.name}: {states.d.size} steps within d_max, "
+                f"{int((~states.inside).sum())} outside S by this CSV (results.json: "
+                f"{total_out} steps outside S over all pairs). The grey band spans "
+                "-B(d) = -max(v_PFL, min(v_cap, c(d))) between the tightest and the loosest "
+                "v_max, a_max of those steps.",
+            )
+        )
+    notes = []
+    if quiet:
+        notes.append(
+            f"Pairs never within d_max of their safe set: {', '.join(quiet)} "
+            "(no distance or phase figure)."
+        )
+    return {"name": name, "figures": figs, "notes": notes}
 
 
 def _fig(fig: Any, caption: str) -> dict[str, str]:
@@ -565,17 +590,21 @@ def _assumptions(data: FolderData) -> list[str]:
     r, a = data.results, data.analysis
     cell = (r or {}).get("cell")
     robot = cell or (a or {}).get("robot", {})
-    M = robot.get("moving_mass_kg")
-    m_l = (cell or {}).get("payload_kg", 0.0)
+    M, m_l = robot.get("moving_mass_kg"), (cell or {}).get("payload_kg")
     out = []
-    if M is not None:
-        iso = float(M) / 2.0 + float(m_l)
-        out.append(
-            f"Robot mass: m_r = {num(robot['robot_mass_kg'], 'kg')} ({robot['robot_mass_source']})."
-            f" The ISO/TS 15066 simplification m_r = M/2 + m_l gives {num(iso, 'kg')} with "
-            f"M = {num(M, 'kg')} and m_l = {num(m_l, 'kg')}; the configuration-dependent "
-            "effective mass m_u along u_s is listed with the coverings but not used for v_PFL."
+    if M is not None and m_l is not None:
+        iso = (
+            f"gives {num(float(M) / 2.0 + float(m_l), 'kg')} with M = {num(M, 'kg')} and "
+            f"m_l = {num(m_l, 'kg')}"
         )
+    else:
+        iso = f"with M = {num(M, 'kg')} needs the payload m_l, which analysis.json does not record"
+    out.append(
+        f"Robot mass: m_r = {num(robot['robot_mass_kg'], 'kg')}, from "
+        f"{robot['robot_mass_source']}. The ISO/TS 15066 simplification m_r = M/2 + m_l {iso}; "
+        "the configuration-dependent effective mass m_u along u_s is listed with the "
+        "coverings but not used for v_PFL."
+    )
     out.append(
         "Transient contact: F_max = 2 × the quasi-static force of ISO/TS 15066 Table A.2 "
         "(clause A.3.2), except where the cell overrides it (see the sources above); where "
@@ -738,9 +767,11 @@ def render_report(folder: Path, *, pdf: bool = True) -> ReportFiles:
     t0 = time.perf_counter()
     stamp = datetime.now(UTC).isoformat(timespec="seconds")
     html = render_html(data, verdict, f"Report rendered {stamp} by isocert")
-    html_path = _atomic_write(folder / "report.html", html.encode("utf-8"))
     t1 = time.perf_counter()
-    pdf_path = _atomic_write(folder / "report.pdf", html_to_pdf(html)) if pdf else None
+    pdf_bytes = html_to_pdf(html) if pdf else None
     t2 = time.perf_counter()
+    # Everything is made before anything is replaced: an interruption keeps the old set whole.
+    html_path = _atomic_write(folder / "report.html", html.encode("utf-8"))
+    pdf_path = _atomic_write(folder / "report.pdf", pdf_bytes) if pdf_bytes is not None else None
     junit = write_junit(verdict, folder / "junit.xml")
     return ReportFiles(html_path, pdf_path, junit, verdict, t1 - t0, t2 - t1)

@@ -1,0 +1,109 @@
+"""The pure kinematic loop (no PyBullet) with the ZCBF filter against two obstacles.
+
+Issue "ZCBF safety filter", done-when: a static obstacle on the path and an obstacle moving
+across it at 0.4 m/s, for gamma = 1 and 15: no step leaves the true safe set S (checked
+against S itself, not the covering's h), every contact happens at |v_rel| <= v_PFL, and the
+loop returns its counts of steps outside the covering, infeasible and fallback steps.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from isocert.build import load_cell
+from isocert.checks import safe_set_violations
+from isocert.loop import KinematicPlant
+from isocert.scenario import make_filter
+from isocert.simulate import SimulationResult, simulate_cell
+
+REPO = Path(__file__).resolve().parents[1]
+PATH_MIDDLE = [0.49, -0.12, 0.43]  # m, halfway along the paper cell's tool path
+
+
+def _cell_with(motion: dict[str, Any], tmp: Path) -> Path:
+    data = yaml.safe_load((REPO / "cells" / "ur5_paper.yaml").read_text())
+    data["robot"]["urdf"] = str(REPO / "cells" / "robots" / "ur5.urdf")
+    data["human"]["motion"] = motion
+    data["task"]["cycles"] = 1
+    data["sim"]["methods"] = ["zcbf"]
+    path = tmp / "cell.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _kinematic(cell_path: Path, duration: float) -> SimulationResult:
+    cell = load_cell(cell_path)
+    return simulate_cell(
+        cell,
+        gammas=[1.0, 15.0],
+        duration_s=duration,
+        plant_factory=lambda c: KinematicPlant(c.spec.controller.dt),
+    )
+
+
+@pytest.fixture(scope="module")
+def static_obstacle(tmp_path_factory: pytest.TempPathFactory) -> SimulationResult:
+    tmp = tmp_path_factory.mktemp("static")
+    return _kinematic(_cell_with({"type": "static", "position": PATH_MIDDLE}, tmp), 4.0)
+
+
+@pytest.fixture(scope="module")
+def moving_obstacle(tmp_path_factory: pytest.TempPathFactory) -> SimulationResult:
+    tmp = tmp_path_factory.mktemp("moving")
+    motion = {
+        "type": "periodic",
+        "center": PATH_MIDDLE,
+        "amplitude": [0.25, 0.0, 0.0],
+        "period": 2 * np.pi * 0.25 / 0.4,  # peak speed 0.4 m/s across the path
+    }
+    return _kinematic(_cell_with(motion, tmp), 5.0)
+
+
+@pytest.mark.parametrize("scenario", ["static_obstacle", "moving_obstacle"])
+def test_zcbf_keeps_the_true_state_in_s_and_touches_slowly(
+    scenario: str, request: pytest.FixtureRequest
+) -> None:
+    result: SimulationResult = request.getfixturevalue(scenario)
+    assert [r.gamma for r in result.runs] == [1.0, 15.0]
+    for run in result.runs:
+        # Recompute the S check from the log, independently of the run's own summary.
+        safety = make_filter(result.cell, run.gamma or 1.0, enabled=True, solver="daqp", cache=None)
+        outside, _, active = safe_set_violations(run.log, safety)
+        assert active.any(), f"{run.name}: the pair never became active: the test tests nothing"
+        assert not outside.any(), f"{run.name}: {int(outside.sum())} steps outside S"
+        assert run.invariance.steps_outside_safe_set == 0
+        v_pfl = result.cell.regions[0].limits.v_pfl_m_s
+        for contact in run.contacts:
+            assert contact.speed_m_s <= v_pfl, f"{run.name}: contact at {contact.speed_m_s} m/s"
+        assert np.all(np.isfinite(run.log.q)) and np.all(np.isfinite(run.log.qdot))
+        inv = run.invariance.to_json()
+        for key in ("steps_outside_covering", "infeasible_steps", "fallback_steps"):
+            assert isinstance(inv[key], int) and inv[key] >= 0
+
+
+def test_static_obstacle_on_the_path_is_touched(static_obstacle: SimulationResult) -> None:
+    # The obstacle sits on the nominal path: a filtered robot reaches it (contact at <= v_PFL
+    # is what the set allows) or goes around it; either way the pair is active for a while.
+    for run in static_obstacle.runs:
+        assert run.invariance.active_steps > 100
+        assert run.min_distance_m < 0.05
+
+
+def test_no_human_leaves_the_nominal_motion_unchanged(tmp_path: Path) -> None:
+    far = {"type": "static", "position": [50.0, 50.0, 50.0]}
+    cell = load_cell(_cell_with(far, tmp_path))
+    plant = lambda c: KinematicPlant(c.spec.controller.dt)  # noqa: E731
+    data = yaml.safe_load(cell.path.read_text())
+    data["sim"]["methods"] = ["nominal", "zcbf"]
+    cell.path.write_text(yaml.safe_dump(data))
+    cell = load_cell(cell.path)
+    result = simulate_cell(cell, gammas=[15.0], duration_s=3.0, plant_factory=plant)
+    nominal, zcbf = result.runs
+    assert nominal.method == "nominal" and zcbf.method == "zcbf"
+    np.testing.assert_array_equal(nominal.log.q, zcbf.log.q)
+    assert zcbf.invariance.fallback_steps == 0 and zcbf.invariance.active_steps == 0

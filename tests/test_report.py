@@ -1,0 +1,565 @@
+"""The compliance report: HTML, PDF, JUnit, the results schema, and the verdict rules.
+
+One short simulation of the paper's cell (1.5 s, gamma 15) makes a results folder at test
+time; the report tests read only that folder. The verdict tests use hand-made dicts.
+"""
+
+from __future__ import annotations
+
+import base64
+import copy
+import json
+import shutil
+import xml.etree.ElementTree as ET
+from html.parser import HTMLParser
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import markupsafe
+import numpy as np
+import pytest
+from pypdf import PdfReader
+
+from isocert.errors import IsocertError
+from isocert.report import render
+from isocert.report.figures_runs import PairSeries, figure_paths_3d, phase_states, series_from_table
+from isocert.report.junit import junit_xml, write_junit
+from isocert.report.render import (
+    ReportError,
+    ReportFiles,
+    load_results,
+    num,
+    render_report,
+    results_schema,
+)
+from isocert.verdict import FAMILIES, Verdict, decide
+
+SECTIONS = ("verdict", "cell", "regions", "safe-set", "runs", "run-figures", "assumptions")
+A4_PT = (595.28, 841.89)
+
+
+# ---------------------------------------------------------------------------------------------
+# A results folder made at test time
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory: pytest.TempPathFactory, cells_dir: Path) -> Path:
+    from isocert.analysis import analyze_cell, write_analysis
+    from isocert.build import load_cell
+    from isocert.covering import CoveringCache
+    from isocert.simulate import simulate_cell, write_results
+
+    out = tmp_path_factory.mktemp("results")
+    cell = load_cell(cells_dir / "ur5_paper.yaml")
+    cache = CoveringCache(cell.spec.safety.ellipses)
+    result = simulate_cell(cell, gammas=[15.0], duration_s=1.5, cache=cache)
+    meta = {"created": "2026-01-01T00:00:00+00:00", "command": "pytest tests/test_report.py"}
+    write_results(result, out, meta)
+    write_analysis(analyze_cell(cell, cache=cache), out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def report(folder: Path) -> ReportFiles:
+    return render_report(folder, pdf=True)
+
+
+@pytest.fixture(scope="module")
+def results(folder: Path) -> dict[str, Any]:
+    return load_results(folder)
+
+
+class _Collector(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.ids: list[str] = []
+        self.tags: list[tuple[str, dict[str, str | None]]] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        a = dict(attrs)
+        self.tags.append((tag, a))
+        if a.get("id"):
+            self.ids.append(str(a["id"]))
+
+
+def _parse(html: str) -> _Collector:
+    c = _Collector()
+    c.feed(html)
+    return c
+
+
+# ---------------------------------------------------------------------------------------------
+# HTML
+
+
+def test_html_has_every_section_in_order(report: ReportFiles, results: dict[str, Any]) -> None:
+    parsed = _parse(report.html.read_text(encoding="utf-8"))
+    positions = [parsed.ids.index(s) for s in SECTIONS]
+    assert positions == sorted(positions), parsed.ids
+    for run in results["runs"]:
+        assert f"run-{run['name']}" in parsed.ids
+
+
+def test_html_is_self_contained(report: ReportFiles) -> None:
+    html = report.html.read_text(encoding="utf-8")
+    assert "http://" not in html and "https://" not in html
+    parsed = _parse(html)
+    assert not [t for t, a in parsed.tags if t in ("link", "script", "iframe", "object")]
+    images = [a.get("src") or "" for t, a in parsed.tags if t == "img"]
+    # Figs. 1, 3, 4 of the pair, then Figs. 5 and 6 for each of the four runs at least.
+    assert len(images) >= 3 + 2 * 4
+    for src in images:
+        head, _, data = src.partition(",")
+        assert head == "data:image/png;base64"
+        assert base64.b64decode(data)[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "<style>" in html and "@page" in html
+
+
+def test_html_shows_limits_with_units_and_sources(
+    report: ReportFiles, results: dict[str, Any]
+) -> None:
+    html = report.html.read_text(encoding="utf-8")
+    for lim in results["limits"]:
+        assert num(lim["v_pfl_m_s"], "m/s") in html
+        assert num(lim["e_max_J"], "J") in html
+        for source in lim["sources"].values():
+            assert str(markupsafe.escape(source)) in html
+    assert results["cell"]["urdf_sha256"] in html
+    assert results["command"] in html
+    assert "not recorded in timeseries.csv" in html  # the human path is not in the CSV yet
+
+
+def test_render_is_deterministic_apart_from_the_timestamp(folder: Path) -> None:
+    def without_stamp() -> list[str]:
+        render_report(folder, pdf=False)
+        lines = (folder / "report.html").read_text(encoding="utf-8").splitlines()
+        stamps = [ln for ln in lines if 'id="rendered"' in ln]
+        assert len(stamps) == 1
+        return [ln for ln in lines if 'id="rendered"' not in ln]
+
+    assert without_stamp() == without_stamp()
+
+
+def test_an_interrupted_render_keeps_the_previous_report(
+    folder: Path, report: ReportFiles, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    before = {f: (folder / f).read_bytes() for f in ("report.html", "report.pdf", "junit.xml")}
+
+    def broken(html: str) -> bytes:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(render, "html_to_pdf", broken)
+    with pytest.raises(KeyboardInterrupt):
+        render_report(folder, pdf=True)
+    assert {f: (folder / f).read_bytes() for f in before} == before
+    assert not list(folder.glob(".tmp-*"))
+
+
+# ---------------------------------------------------------------------------------------------
+# PDF
+
+
+def test_pdf_has_the_verdict_and_the_region_table(
+    report: ReportFiles, results: dict[str, Any]
+) -> None:
+    assert report.pdf is not None
+    reader = PdfReader(report.pdf)
+    assert len(reader.pages) >= 3
+    box = reader.pages[0].mediabox
+    assert (float(box.width), float(box.height)) == pytest.approx(A4_PT, abs=0.5)
+    text = "\n".join(p.extract_text() for p in reader.pages)
+    assert "1 Verdict" in text and report.verdict.status in text
+    assert "3 Body regions and limits" in text
+    lim = results["limits"][0]
+    for token in ("F_max", "E_max", "v_PFL", lim["id"]):
+        assert token in text
+    assert f"{lim['v_pfl_m_s']:.4g}" in text and f"{lim['e_max_J']:.4g}" in text
+    assert f"page 1 of {len(reader.pages)}" in text
+
+
+# ---------------------------------------------------------------------------------------------
+# JUnit
+
+
+def test_junit_has_one_suite_per_family(report: ReportFiles) -> None:
+    root = ET.parse(report.junit).getroot()
+    assert root.tag == "testsuites"
+    suites = root.findall("testsuite")
+    assert [s.get("name") for s in suites] == list(FAMILIES)
+    total = 0
+    for s in suites:
+        cases = s.findall("testcase")
+        assert cases and int(s.get("tests", "-1")) == len(cases)
+        assert all(c.get("classname") and c.get("name") for c in cases)
+        total += len(cases)
+    assert int(root.get("tests", "-1")) == total
+    # the baselines are reported as skipped, with their outcome in the message
+    skipped = root.findall(".//skipped")
+    assert skipped and all(
+        "does not decide the verdict" in (e.get("message") or "") for e in skipped
+    )
+
+
+def test_junit_failures_carry_the_numbers(tmp_path: Path) -> None:
+    verdict = decide(_results(zcbf_energy=0.06), _analysis())
+    path = write_junit(verdict, tmp_path / "junit.xml")
+    root = ET.parse(path).getroot()
+    failures = root.findall(".//failure")
+    assert len(failures) == 1 and int(root.get("failures", "0")) == 1
+    message = failures[0].get("message") or ""
+    assert "0.06 J > E_max 0.045 J" in message and "1.33 E_max" in message
+    assert "worst_contact_energy_J = 0.06" in (failures[0].text or "")
+    assert junit_xml(verdict) == path.read_bytes()  # no timestamps: same verdict, same bytes
+
+
+def test_junit_marks_what_was_not_checked(tmp_path: Path) -> None:
+    verdict = decide(None, _analysis())
+    root = ET.fromstring(junit_xml(verdict))
+    errors = root.findall(".//error")
+    assert errors and all(e.get("type") == "NotChecked" for e in errors)
+    assert "No results.json" in (errors[0].get("message") or "")
+
+
+# ---------------------------------------------------------------------------------------------
+# Schema and loading
+
+
+def test_results_json_matches_the_schema(folder: Path) -> None:
+    schema = results_schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    data = json.loads((folder / "results.json").read_text())
+    jsonschema.Draft202012Validator(schema).validate(data)
+    jsonschema.Draft202012Validator(schema).validate(_results())  # the hand-made one too
+
+
+def test_load_results_names_what_is_wrong(tmp_path: Path, folder: Path) -> None:
+    with pytest.raises(ReportError, match="not found"):
+        load_results(tmp_path)
+    data = json.loads((folder / "results.json").read_text())
+    del data["runs"][0]["invariance"]
+    data["limits"][0]["e_max_J"] = -1.0
+    (tmp_path / "results.json").write_text(json.dumps(data))
+    with pytest.raises(ReportError, match=r"runs/0: 'invariance' is a required") as exc:
+        load_results(tmp_path)
+    assert "limits/0/e_max_J" in str(exc.value)
+    assert isinstance(exc.value, IsocertError)
+    (tmp_path / "results.json").write_text("{not json")
+    with pytest.raises(ReportError, match="line 1, column 2"):
+        load_results(tmp_path)
+
+
+def test_render_needs_results_or_analysis(tmp_path: Path) -> None:
+    with pytest.raises(ReportError, match=r"neither results\.json nor analysis\.json"):
+        render_report(tmp_path, pdf=False)
+
+
+def test_analysis_only_folder_reports_limits_and_coverings(tmp_path: Path, folder: Path) -> None:
+    for f in folder.glob("fig*.png"):
+        shutil.copy(f, tmp_path)
+    shutil.copy(folder / "analysis.json", tmp_path)
+    files = render_report(tmp_path, pdf=False)
+    assert files.verdict.status == "INCOMPLETE" and not files.verdict.passed
+    html = files.html.read_text(encoding="utf-8")
+    assert "results.json was not found" in html
+    assert {c.family for c in files.verdict.checks if c.checked} == {"region limits", "covering"}
+
+
+def test_results_without_analysis_say_so(tmp_path: Path, folder: Path, results: dict) -> None:
+    shutil.copy(folder / "results.json", tmp_path)
+    for run in results["runs"]:
+        shutil.copytree(folder / run["name"], tmp_path / run["name"])
+    files = render_report(tmp_path, pdf=False)
+    assert not files.verdict.passed and "No analysis.json" in _reasons(files.verdict)
+    assert "analysis.json was not found" in files.html.read_text(encoding="utf-8")
+
+
+# ---------------------------------------------------------------------------------------------
+# Figures' data
+
+
+def test_phase_states_use_the_braking_bound_of_their_step() -> None:
+    # paper braking, v* = 0: B(d) = max(v_PFL, min(v_max, sqrt(2 a_max d)))
+    v_pfl, v_max, a_max = 0.2, 1.0, 20.0
+    d = np.array([0.01, 0.01, 0.0005, -0.001, -0.001, 0.5])
+    v = np.array([-0.62, -0.64, -0.19, -0.19, -0.21, -5.0])
+    n = len(d)
+    pair = PairSeries(
+        "p",
+        d,
+        v,
+        np.zeros(n),
+        np.full(n, v_pfl),
+        np.full(n, v_max),
+        np.full(n, a_max),
+        np.zeros(n, dtype=bool),
+    )
+    safety = {
+        "braking": "paper",
+        "v_star": 0.0,
+        "set": "paper",
+        "v_h_max": 1.6,
+        "v_up": None,
+        "d_max": None,
+    }
+    st = phase_states(pair, safety)
+    # d_max = 1.5 v_max^2 / (2 a_max) = 0.0375 m: the state at 0.5 m is not active
+    assert st.steps.tolist() == [0, 1, 2, 3, 4]
+    expected = [np.sqrt(2 * a_max * 0.01)] * 2 + [v_pfl] * 3
+    np.testing.assert_allclose(st.bound, expected, rtol=1e-12)
+    assert st.inside.tolist() == [True, False, True, True, False]
+
+
+def test_human_path_columns_are_drawn_when_present() -> None:
+    t = np.arange(5) * 0.1
+    header = ["t", *[f"{k}.{a}" for k in ("x_e", "x_ref", "x_nom") for a in "xyz"]]
+    header += [f"a:b.{c}" for c in ("d", "v_rel", "h", "v_pfl", "v_max", "a_max", "active")]
+    header += [f"human.arm.{a}" for a in "xyz"]
+    path = np.outer(t, [1.0, 2.0, 3.0])  # (5, 3) m
+    table = np.column_stack([t, path, path, path, np.ones((5, 7)), np.outer(t, [3, 2, 1])])
+    series = series_from_table("run", header, table, ["a:b"])
+    np.testing.assert_array_equal(series.human["arm"], np.outer(t, [3, 2, 1]))
+    labels = [ln.get_label() for ax in figure_paths_3d(series).axes for ln in ax.get_lines()]
+    assert "human arm" in labels
+
+
+# ---------------------------------------------------------------------------------------------
+# Verdict rules on hand-made dicts
+
+
+def _run(
+    name: str,
+    method: str,
+    energy: float = 0.01,
+    *,
+    outside: int = 0,
+    sustained: int = 0,
+    e_max: float = 0.045,
+) -> dict[str, Any]:
+    events = (
+        [
+            {
+                "pair": "tool0:arm",
+                "start_s": 1.0,
+                "duration_s": 0.004,
+                "speed_m_s": 0.1,
+                "energy_J": energy,
+            }
+        ]
+        if energy > 0
+        else []
+    )
+    return {
+        "name": name,
+        "method": method,
+        "gamma": 15.0 if method == "zcbf" else None,
+        "sim_time_s": 6.0,
+        "cycle_time_s": 5.7,
+        "completed": True,
+        "min_distance_m": -0.001,
+        "path_deviation_m": {"max": 0.2, "rms": 0.05},
+        "contacts": len(events),
+        "sustained_contacts": sustained,
+        "contact_events": events,
+        "regions": [
+            {
+                "id": "arm",
+                "worst_contact_energy_J": energy,
+                "e_max_J": e_max,
+                "energy_ratio": energy / e_max,
+                "max_contact_speed_m_s": 0.1,
+                "v_pfl_m_s": 0.2324,
+                "contacts": len(events),
+            }
+        ],
+        "invariance": {
+            "h_min": 0.0,
+            "steps_outside_covering": 3,
+            "steps_outside_safe_set": outside,
+            "first_outside_safe_set_s": 3.5 if outside else None,
+            "worst_safe_set_margin_m_s": -0.1 if outside else 0.03,
+            "infeasible_steps": 2,
+            "fallback_steps": 4,
+            "active_steps": 600,
+            "a_max_clipped_steps": 0,
+        },
+        "time_scale": 1.0,
+    }
+
+
+LIMITS = {
+    "id": "arm",
+    "region": "lower_arms_and_wrist_joints",
+    "contact": "transient",
+    "force_N": 60.0,
+    "stiffness_N_per_m": 40000.0,
+    "human_mass_kg": 2.0,
+    "robot_mass_kg": 10.0,
+    "reduced_mass_kg": 1.0 / (1.0 / 2.0 + 1.0 / 10.0),
+    "v_pfl_m_s": 60.0 / np.sqrt(40000.0 / (1.0 / 2.0 + 1.0 / 10.0)),
+    "e_max_J": 0.045,
+    "published_e_max_J": 1.3,
+    "sources": {"force_N": "cell file override"},
+}
+
+
+def _results(
+    *,
+    zcbf_energy: float = 0.01,
+    runs: list[dict[str, Any]] | None = None,
+    filter: str = "zcbf",
+) -> dict[str, Any]:
+    h = "0" * 64
+    return {
+        "results_version": 1,
+        "isocert_version": "0.1.0",
+        "cell": {
+            "name": "c",
+            "description": None,
+            "path": "c.yaml",
+            "sha256": h,
+            "urdf": "r.urdf",
+            "urdf_sha256": h,
+            "joints": ["j1"],
+            "payload_kg": 0.0,
+            "moving_mass_kg": 17.0,
+            "robot_mass_kg": 10.0,
+            "robot_mass_source": "cell file",
+            "joint_velocity_limit_rad_s": [1.8],
+            "joint_acceleration_limit_rad_s2": [40.0],
+            "control_points": [{"frame": "tool0", "radius_m": 0.05}],
+            "regions": [{"id": "arm", "radius_m": 0.05}],
+        },
+        "limits": [dict(LIMITS)],
+        "settings": {
+            "safety": {
+                "filter": filter,
+                "gamma": [15.0],
+                "braking": "paper",
+                "v_star": 0.0,
+                "set": "paper",
+                "v_h_max": 1.6,
+                "v_up": None,
+                "d_max": None,
+                "ellipses": 100,
+            },
+            "controller": {"dt": 0.002, "kp": 60.0, "kd": 20.0},
+            "sensing": {"rate_hz": 500.0, "noise_std": 0.0, "latency": 0.0},
+            "sim": {"mode": "kinematic", "seed": 0, "methods": ["nominal", "zcbf"]},
+            "cycle_time_definition": "d",
+        },
+        "seed": 0,
+        "solver": "daqp",
+        "mode": "kinematic",
+        "dt_s": 0.002,
+        "pairs": ["tool0:arm"],
+        "human": {"source": "s", "gaps": []},
+        "runs": runs
+        if runs is not None
+        else [_run("nominal", "nominal", 0.5), _run("zcbf_gamma15", "zcbf", zcbf_energy)],
+    }
+
+
+def _analysis(outside_points: int = 0) -> dict[str, Any]:
+    return {
+        "limits": [dict(LIMITS)],
+        "pairs": [
+            {
+                "pair": "tool0:arm",
+                "covering": {
+                    "ellipses": [{}] * 100,
+                    "coverage": 0.9998,
+                    "outside_points": outside_points,
+                },
+            }
+        ],
+    }
+
+
+def _reasons(v: Verdict) -> str:
+    return " ".join(v.reasons)
+
+
+def test_all_good_passes_and_baselines_do_not_decide() -> None:
+    v = decide(_results(), _analysis())  # the nominal baseline is at 11 E_max
+    assert (v.status, v.passed, v.exit_code) == ("PASS", True, 0)
+    assert "zcbf_gamma15: worst contact energy on arm 0.01 J <= E_max 0.045 J (0.22 E_max" in (
+        _reasons(v)
+    )
+    baseline = [c for c in v.checks if c.name == "nominal/arm"]
+    assert baseline and not baseline[0].passed and baseline[0].outcome == "baseline"
+
+
+def test_energy_above_e_max_fails_with_the_number() -> None:
+    v = decide(_results(zcbf_energy=0.06), _analysis())
+    assert (v.status, v.passed, v.exit_code) == ("FAIL", False, 1)
+    assert "worst contact energy on arm 0.06 J > E_max 0.045 J (1.33 E_max" in _reasons(v)
+    failed = [c for c in v.checks if c.outcome == "fail"]
+    assert [c.family for c in failed] == ["contact energy"]
+    assert failed[0].numbers["worst_contact_energy_J"] == 0.06
+
+
+def test_energy_exactly_at_e_max_passes() -> None:
+    assert decide(_results(zcbf_energy=0.045), _analysis()).status == "PASS"
+
+
+def test_missing_zcbf_run_is_incomplete() -> None:
+    v = decide(_results(runs=[_run("nominal", "nominal", 0.0)]), _analysis())
+    assert (v.status, v.passed, v.exit_code) == ("INCOMPLETE", False, 1)
+    assert "No zcbf run" in _reasons(v) and "nominal" in _reasons(v)
+
+
+def test_missing_files_are_incomplete_and_fail_wins() -> None:
+    assert decide(_results(), None).status == "INCOMPLETE"
+    assert decide(None, _analysis()).status == "INCOMPLETE"
+    v = decide(None, _analysis(outside_points=3))
+    assert v.status == "FAIL" and "3 boundary samples outside S" in _reasons(v)
+    assert "No results.json" in _reasons(v)
+
+
+@pytest.mark.parametrize(
+    ("run", "family", "phrase"),
+    [
+        (_run("zcbf_gamma15", "zcbf", outside=7), "invariance", "7 of 600 active steps outside S"),
+        (
+            _run("zcbf_gamma15", "zcbf", sustained=1),
+            "sustained contact",
+            "1 of 1 contact lasted longer than 0.1 s",
+        ),
+    ],
+)
+def test_invariance_and_sustained_contacts_fail(
+    run: dict[str, Any], family: str, phrase: str
+) -> None:
+    v = decide(_results(runs=[run]), _analysis())
+    assert v.status == "FAIL"
+    assert [c.family for c in v.checks if c.outcome == "fail"] == [family]
+    assert phrase in _reasons(v)
+
+
+def test_unfiltered_cell_fails_on_its_zcbf_energy() -> None:
+    v = decide(_results(filter="none", zcbf_energy=0.2), _analysis())
+    assert v.status == "FAIL"
+    assert "safety.filter is none" in v.reasons[0]
+    assert "(unfiltered: safety.filter is none)" in _reasons(v)
+
+
+def test_inconsistent_limits_fail() -> None:
+    r = _results()
+    r["limits"][0]["v_pfl_m_s"] = 0.25
+    v = decide(r, _analysis())
+    assert v.status == "FAIL"
+    assert "v_PFL recorded 0.25 m/s but eqs. give 0.232379 m/s" in _reasons(v)
+
+
+def test_verdict_json_round_trips(tmp_path: Path) -> None:
+    v = decide(_results(zcbf_energy=0.06), _analysis())
+    path = render.write_verdict_json(v, tmp_path / "verdict.json")
+    data = json.loads(path.read_text())
+    assert data["status"] == "FAIL" and data["reasons"] == list(v.reasons)
+    assert len(data["checks"]) == len(v.checks)
+    # the dicts given to decide are not modified
+    r = _results()
+    before = copy.deepcopy(r)
+    decide(r, _analysis())
+    assert r == before
