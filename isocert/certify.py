@@ -236,9 +236,7 @@ class PairResult:
                 "infeasible": self.joint_infeasible,
                 "fallback_states": self.fallback_states,
             },
-            "by_nearest_edge": {
-                e: {"states": n, "infeasible": k} for e, n, k in self.by_edge
-            },
+            "by_nearest_edge": {e: {"states": n, "infeasible": k} for e, n, k in self.by_edge},
             "worst": [w.to_json() for w in self.worst],
         }
 
@@ -524,7 +522,10 @@ class _Sampler:
             joint = np.zeros_like(margin)
         elif used.sum() > 1:
             joint = np.array(
-                [_lp_margin(rows.phi[used], required[used, g], lb, ub) for g in range(self.gammas.shape[0])]
+                [
+                    _lp_margin(rows.phi[used], required[used, g], lb, ub)
+                    for g in range(self.gammas.shape[0])
+                ]
             )
         else:
             joint = margin
@@ -555,7 +556,7 @@ class _Sampler:
             "edge": np.intp,
             "fallback": np.bool_,
         }
-        arrays = {}
+        arrays: dict[str, NDArray[Any]] = {}
         for name, values in self.rows.items():
             dtype = kinds.get(name, np.float64)
             if values:

@@ -296,20 +296,34 @@ def simulate(
         lambda: _simulate_with_progress(loaded, gammas, solver, seed, duration, len(plan), cache)
     )
     _run(lambda: write_analysis(analysis, out))
-    _run(lambda: write_results(result, out, _meta()))
+    _run(lambda: write_results(result, out, _meta(ctx, gamma=gammas)))
     _print_runs(result.to_json())
     console.print(f"wrote results.json and {len(result.runs)} time series to {out}/")
     verdict = _outputs(out, report=report, junit=junit, verdict_json=verdict_json, pdf=not no_pdf)
     raise typer.Exit(verdict.exit_code)
 
 
-def _meta() -> dict[str, Any]:
-    """When and how the results were made (kept out of the library: it is the CLI's)."""
+def _meta(ctx: typer.Context, **parsed: Any) -> dict[str, Any]:
+    """When and how the results were made (kept out of the library: it is the CLI's).
+
+    The command line is rebuilt from the parsed options, so it is the same however isocert
+    was started (console script, python -m, a test runner)."""
+    import shlex
     from datetime import UTC, datetime
 
+    words = ["isocert", str(ctx.info_name or "simulate")]
+    for name, value in (ctx.params | parsed).items():
+        if name == "cell":
+            words.insert(2, str(value))
+        elif isinstance(value, bool):
+            words += [f"--{name.replace('_', '-')}"] if value else []
+        elif isinstance(value, list):
+            words += [f"--{name}", *(f"{v:g}" if isinstance(v, float) else str(v) for v in value)]
+        elif value is not None:
+            words += [f"--{name.replace('_', '-')}", str(value)]
     return {
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
-        "command": " ".join(["isocert", *sys.argv[1:]]),
+        "command": shlex.join(words),
     }
 
 

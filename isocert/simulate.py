@@ -359,15 +359,21 @@ def write_results(
     written = [_atomic_write(out / "results.json", json.dumps(data, indent=2, allow_nan=False))]
     pairs = result.cell.pair_names
     joints = result.cell.robot.joint_names
+    human = result.human
+    true_xyz = {g.id: human.position[:, human.names.index(g.id)] for g in result.cell.regions}
     for r in result.runs:
         folder = out / r.name
         folder.mkdir(exist_ok=True)
-        written.append(_write_timeseries(folder / "timeseries.csv", r, pairs, joints))
+        written.append(_write_timeseries(folder / "timeseries.csv", r, pairs, joints, true_xyz))
     return written
 
 
 def _write_timeseries(
-    path: Path, r: RunResult, pairs: Sequence[str], joints: Sequence[str]
+    path: Path,
+    r: RunResult,
+    pairs: Sequence[str],
+    joints: Sequence[str],
+    human_xyz: dict[str, np.ndarray],
 ) -> Path:
     log = r.log
     header = (
@@ -396,6 +402,9 @@ def _write_timeseries(
     flags = [log.fallback, log.infeasible, log.outside_covering, log.ssm_stop]
     header += list(log.extra)
     extra = [v[:, None] for v in log.extra.values()]
+    for region, xyz in human_xyz.items():  # the TRUE human motion, as the checks see it
+        header += [f"human.{region}.{axis}" for axis in "xyz"]
+        extra.append(xyz[:T])
     table = np.hstack(cols + per_pair + [f[:, None].astype(float) for f in flags] + extra)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".csv")
     with os.fdopen(fd, "w", newline="") as fh:

@@ -1,0 +1,136 @@
+"""End-to-end simulation: the paper cell's claims, recorded takes, the Panda (PyBullet runs)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from isocert.build import load_cell
+from isocert.checks import safe_set_violations
+from isocert.scenario import make_filter
+from isocert.simulate import SimulationResult, simulate_cell, write_results
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+VICON = SHARED / "data" / "human_motion" / "vicon"
+
+
+@pytest.fixture(scope="module")
+def paper() -> SimulationResult:
+    return simulate_cell(load_cell(REPO / "cells" / "ur5_paper.yaml"), gammas=[1.0, 15.0])
+
+
+def _run(result: SimulationResult, name: str):  # noqa: ANN202
+    return next(r for r in result.runs if r.name == name)
+
+
+def test_paper_cell_zcbf_runs_are_safe(paper: SimulationResult) -> None:
+    zcbf = [r for r in paper.runs if r.method == "zcbf"]
+    assert [r.gamma for r in zcbf] == [1.0, 15.0]
+    for run in zcbf:
+        for region in run.regions:
+            assert region.worst_contact_energy_J <= region.e_max_J, (run.name, region)
+            assert region.geometric_contacts is not None  # PyBullet distances were checked
+        # Against S itself, recomputed from the time series (not the covering's h).
+        safety = make_filter(paper.cell, run.gamma or 1.0, enabled=True, solver="daqp", cache=None)
+        outside, _, active = safe_set_violations(run.log, safety)
+        assert active.sum() > 50 and not outside.any()
+        inv = run.invariance
+        assert inv.steps_outside_safe_set == 0
+        assert {"steps_outside_covering", "infeasible_steps", "fallback_steps"} <= set(
+            inv.to_json()
+        )
+
+
+def test_paper_cell_scenario_tests_something(paper: SimulationResult) -> None:
+    nominal = _run(paper, "nominal")
+    assert any(r.worst_contact_energy_J > r.e_max_J for r in nominal.regions)
+
+
+def test_paper_cell_reproduces_the_papers_claims(paper: SimulationResult) -> None:
+    g1, g15 = _run(paper, "zcbf_gamma1"), _run(paper, "zcbf_gamma15")
+    # gamma = 15 tracks the nominal path more closely than gamma = 1 (paper Fig. 5).
+    assert g15.path_deviation_m[1] < g1.path_deviation_m[1]
+    assert g15.path_deviation_m[0] < g1.path_deviation_m[0]
+    pfl, ssm = _run(paper, "pfl_conservative"), _run(paper, "ssm")
+    for run in (g1, g15):
+        assert run.log.cycle_time_s is not None
+        assert pfl.log.cycle_time_s is not None and run.log.cycle_time_s < pfl.log.cycle_time_s
+        # A run that never finishes has an infinite cycle time.
+        ssm_cycle = ssm.log.cycle_time_s if ssm.log.cycle_time_s is not None else np.inf
+        assert run.log.cycle_time_s <= ssm_cycle
+
+
+def test_results_files_keep_their_contract(paper: SimulationResult, tmp_path: Path) -> None:
+    write_results(paper, tmp_path)
+    data = json.loads((tmp_path / "results.json").read_text())
+    run_keys = {
+        "method", "gamma", "sim_time_s", "cycle_time_s", "completed", "min_distance_m",
+        "path_deviation_m", "contacts", "regions", "invariance",
+    }  # fmt: skip
+    for run in data["runs"]:
+        assert run_keys <= set(run)
+        assert {"max", "rms"} <= set(run["path_deviation_m"])
+        for region in run["regions"]:
+            assert {"id", "worst_contact_energy_J", "e_max_J", "max_contact_speed_m_s"} <= set(
+                region
+            )
+        assert {
+            "h_min", "steps_outside_covering", "steps_outside_safe_set", "infeasible_steps",
+            "fallback_steps",
+        } <= set(run["invariance"])  # fmt: skip
+    with (tmp_path / "zcbf_gamma15" / "timeseries.csv").open() as fh:
+        header = next(csv.reader(fh))
+    for key in ("t", "x_e.x", "q.shoulder_pan_joint", "qdot.elbow_joint"):
+        assert key in header
+    for field in ("d", "v_rel", "h", "v_pfl", "v_max", "a_max", "active"):
+        assert f"tool0:arm.{field}" in header
+    assert "geom_d.arm" in header and "human.arm.x" in header
+
+
+def _raw_gap_frames(csv_path: Path, segment: str) -> int:
+    """Frames with an empty TX cell for ``segment``, read straight from the Vicon export."""
+    with csv_path.open(encoding="utf-8-sig") as fh:
+        rows = list(csv.reader(fh))
+    names = rows[2]
+    col = next(i for i, name in enumerate(names) if name.endswith(f":{segment}")) + 3
+    return sum(1 for row in rows[5:] if len(row) > col and row[col].strip() == "")
+
+
+@pytest.mark.parametrize(
+    ("cell", "take"),
+    [
+        ("vicon_hammering.yaml", "CollaborativeHammering"),
+        ("vicon_handover.yaml", "HumanRobotHandover"),
+        ("vicon_lifting.yaml", "CollaborativeLifting"),
+    ],
+)
+def test_recorded_takes_run_on_a_ur5_beside_the_person(cell: str, take: str) -> None:
+    loaded = load_cell(REPO / "tests" / "data" / "cells" / cell)
+    result = simulate_cell(loaded, gammas=[15.0], duration_s=3.0)
+    data = json.loads(json.dumps(result.to_json(), allow_nan=False))  # no NaN anywhere
+    assert [r["method"] for r in data["runs"]] == ["nominal", "ssm", "zcbf"]
+    for run in result.runs:
+        assert len(run.log.t) > 100
+        assert np.all(np.isfinite(run.log.q)) and np.all(np.isfinite(run.log.d))
+    for run in data["runs"]:
+        assert run["invariance"]["steps_outside_safe_set"] >= 0  # reported whatever it is
+    gaps = {g["id"]: g for g in data["human"]["gaps"]}
+    segments = loaded.spec.human.motion.segments  # type: ignore[union-attr]
+    for region_id, segment in segments.items():
+        assert gaps[region_id]["segment"] == segment
+        assert gaps[region_id]["missing_frames"] == _raw_gap_frames(VICON / take / "0.csv", segment)
+
+
+def test_panda_from_pybullet_data_runs_end_to_end() -> None:
+    cell = load_cell(REPO / "cells" / "panda_pick_place.yaml")
+    assert cell.robot.n == 7
+    result = simulate_cell(cell, gammas=[15.0], duration_s=2.0)
+    assert {r.method for r in result.runs} == {"nominal", "ssm", "zcbf"}
+    for run in result.runs:
+        assert np.all(np.isfinite(run.log.q))
+        assert all(r.geometric_contacts is not None for r in run.regions)
