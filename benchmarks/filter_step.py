@@ -39,7 +39,9 @@ def _states(steps: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, np.ndar
     return out
 
 
-def _filter(cell: Any, points: list[int], regions: int, backend: str, cache: CoveringCache) -> SafetyFilter:
+def _filter(
+    cell: Any, points: list[int], regions: int, backend: str, cache: CoveringCache
+) -> SafetyFilter:
     C = len(points)
     pairs = PairSpec(
         point_index=np.repeat(np.arange(C), regions),
@@ -55,7 +57,9 @@ def _filter(cell: Any, points: list[int], regions: int, backend: str, cache: Cov
     )  # fmt: skip
 
 
-def _time_case(cell: Any, frames: list[str], regions: int, steps: int, backends: list[str]) -> dict[str, Any]:
+def _time_case(
+    cell: Any, frames: list[str], regions: int, steps: int, backends: list[str]
+) -> dict[str, Any]:
     ids = [cell.robot.frame_id(f) for f in frames]
     states = _states(steps, seed=len(frames) * 10 + regions)
     cache = CoveringCache(100)
@@ -94,7 +98,10 @@ def main() -> None:
         json.dumps(
             {
                 "benchmark": "filter_step",
-                "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine()},
+                "machine": {
+                    "python": platform.python_version(),
+                    "cpu": platform.processor() or platform.machine(),
+                },
                 "ur5_1_pair": one,
                 "ur5_1_pair_vs_cvxpy": one_ref,
                 "ur5_10_pairs": ten,

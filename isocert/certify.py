@@ -7,9 +7,10 @@ ZCBF row  phi qddot >= -beta - gamma h  within the filter's boxes lb <= qddot <=
 - Configurations: the nominal kinematic loop with nobody in the cell (``nominal_configurations``),
   or any run's log (``configurations_from_log``), sampled evenly in time.
 - States, per configuration and pair: a direction u_s uniform on the sphere fixes the bounds
-  v_max, a_max (eqs. 12, 13, as the filter computes them) and so the scaled covering; a point
-  (d, v) is taken on an ellipse boundary shrunk by a factor in ``scales`` (inside the
-  covering), from an arc that lies on the boundary of the union, with 0 < d <= d_max. It is
+  v_max, a_max (eqs. 12, 13, as the filter computes them) and so the scaled covering; a
+  distance d is drawn uniformly in (0, min(d_max, max_distance_m)] and the union's lowest
+  (approaching) or highest point at that d, which lies on some ellipse's boundary, is shrunk
+  toward that ellipse's centre by a factor in ``scales`` (so inside the covering). It is
   realised by the human point at x_e - (d + r) u_s, moving with the relative velocity
   v u_s + a random tangential part (its centripetal term enters beta); the human's own
   acceleration is ``human_acceleration_m_s2`` along u_s, with the sign that hurts the row.
@@ -57,8 +58,8 @@ FloatArray = NDArray[np.float64]
 
 #: Where the regions not under test are put [m]: beyond every d_max, so their pairs are idle.
 FAR_M = 1.0e3
-#: Candidate boundary points drawn per state; one on the union's boundary is kept.
-CANDIDATES = 256
+#: Draws of a boundary point per state before the state is skipped.
+DRAWS = 16
 #: Edges of S a state can be nearest to: the real ones (contact wall d = 0, braking curve
 #: v = -B(d)) and the artificial ones (v = v_up, d = d_max).
 EDGES = ("contact", "braking", "v_up", "d_max")
@@ -211,6 +212,7 @@ class PairResult:
     pair: str
     gamma: float
     states: int
+    skipped: int  # draws with no boundary arc within 0 < d <= min(d_max, max_distance_m)
     infeasible: int
     min_margin_per_s: float
     multi_row_states: int
@@ -228,6 +230,7 @@ class PairResult:
             "pair": self.pair,
             "gamma": self.gamma,
             "states": self.states,
+            "skipped_draws": self.skipped,
             "infeasible": self.infeasible,
             "fraction_infeasible": self.fraction_infeasible,
             "min_margin_per_s": self.min_margin_per_s,
@@ -275,6 +278,7 @@ class CertifySettings:
     seed: int
     scales: tuple[float, float]  # ellipse-boundary shrink factors, sampled uniformly
     tangential_speed_m_s: float  # upper end of the tangential relative speed, sampled uniformly
+    max_distance_m: float  # states farther from the robot point are not drawn
     human_acceleration_m_s2: float  # along u_s, with the sign that hurts the row
     gammas: tuple[float, ...]
     boundary_samples: int  # per ellipse, for outside_points
@@ -327,6 +331,7 @@ class Certificate:
                 "seed": s.seed,
                 "ellipse_scales": list(s.scales),
                 "tangential_speed_max_m_s": s.tangential_speed_m_s,
+                "max_distance_m": s.max_distance_m,
                 "human_acceleration_m_s2": s.human_acceleration_m_s2,
                 "gammas": list(s.gammas),
                 "boundary_samples_per_ellipse": s.boundary_samples,
@@ -359,6 +364,7 @@ def certify(
     gammas: tuple[float, ...] | None = None,
     scales: tuple[float, float] = (0.95, 0.999),
     tangential_speed_m_s: float = 0.5,
+    max_distance_m: float = 2.0,
     human_acceleration_m_s2: float = 0.0,
     boundary_samples: int = 4096,
     coverage_columns: int = 2000,
@@ -374,6 +380,8 @@ def certify(
         gammas: 1/s; default the cell's ``safety.gamma``.
         scales: (low, high) shrink factors of the ellipse boundaries, 0 < low <= high < 1.
         tangential_speed_m_s: tangential relative speeds are uniform in [0, this].
+        max_distance_m: states with d beyond this are not drawn [m] (a clipped a_max makes
+            d_max huge: S then reaches far outside any cell).
         human_acceleration_m_s2: the human's acceleration along u_s (>= 0).
         boundary_samples, coverage_columns: resolution of the covering checks.
         worst: worst cases kept per pair and gamma.
@@ -383,11 +391,16 @@ def certify(
         raise ModelError(f"certify: scales = {scales}; need 0 < low <= high < 1 (inside)")
     if samples < 1 or worst < 0:
         raise ModelError(f"certify: samples = {samples}, worst = {worst}; need >= 1 and >= 0")
-    if not (tangential_speed_m_s >= 0.0 and human_acceleration_m_s2 >= 0.0):
+    finite = all(
+        np.isfinite(x) for x in (tangential_speed_m_s, human_acceleration_m_s2, max_distance_m)
+    )
+    if not (finite and tangential_speed_m_s >= 0.0 and human_acceleration_m_s2 >= 0.0):
         raise ModelError(
             f"certify: tangential speed {tangential_speed_m_s} m/s and human acceleration "
-            f"{human_acceleration_m_s2} m/s^2 must be >= 0 (finite)"
+            f"{human_acceleration_m_s2} m/s^2 must be finite and >= 0"
         )
+    if not (finite and max_distance_m > 0.0):
+        raise ModelError(f"certify: max_distance_m = {max_distance_m} m; pass a distance > 0")
     gammas = tuple(float(g) for g in (gammas or cell.spec.safety.gamma))
     cache = cache or CoveringCache(cell.spec.safety.ellipses)
     if isinstance(configurations, int):
@@ -402,6 +415,7 @@ def certify(
         seed=seed,
         scales=(float(lo), float(hi)),
         tangential_speed_m_s=float(tangential_speed_m_s),
+        max_distance_m=float(max_distance_m),
         human_acceleration_m_s2=float(human_acceleration_m_s2),
         gammas=gammas,
         boundary_samples=boundary_samples,
@@ -414,7 +428,7 @@ def certify(
         sampler.configuration(c, configurations.q[c], configurations.qdot[c])
     states = sampler.states()
     results = tuple(
-        _pair_result(name, p, g, gi, states, configurations, worst)
+        _pair_result(name, p, g, gi, states, int(sampler.skipped[p]), configurations, worst)
         for p, name in enumerate(cell.pair_names)
         for gi, g in enumerate(gammas)
     )
@@ -449,6 +463,7 @@ class _Sampler:
         self.R = len(cell.regions)
         self.gammas = np.array(settings.gammas)
         self.keys: dict[Key, tuple[int, SafeSetParams]] = {}
+        self.skipped = np.zeros(len(safety.pairs.radius), dtype=int)
         self.rows: dict[str, list[Any]] = {k: [] for k in StateSamples.__dataclass_fields__}
 
     def configuration(self, c: int, q: FloatArray, qdot: FloatArray) -> None:
@@ -484,8 +499,10 @@ class _Sampler:
         pos, vel = self._humans(r, x_e - u, v_e)
         _, _, _, v_max, a_max = self.safety.pair_bounds(kin, qdot, pos, vel)
         params, cov = self._covering(p, float(v_max[p]), float(a_max[p]))
-        picked = _boundary_state(cov, params, self.s.scales, rng)
-        if picked is None:  # no arc of the union's boundary inside 0 < d <= d_max
+        d_top = min(params.d_max, self.s.max_distance_m)
+        picked = _boundary_state(cov, d_top, self.s.scales, rng)
+        if picked is None:  # no arc of the union's boundary inside 0 < d <= d_top
+            self.skipped[p] += 1
             return
         d, v, scale = picked
         tangent = np.cross(u, rng.normal(size=3))
@@ -581,30 +598,38 @@ def _subset(geo: PairGeometry, idx: NDArray[np.intp]) -> PairGeometry:
 
 
 def _boundary_state(
-    cov: Covering, params: SafeSetParams, scales: tuple[float, float], rng: np.random.Generator
+    cov: Covering, d_top: float, scales: tuple[float, float], rng: np.random.Generator
 ) -> tuple[float, float, float] | None:
-    """(d, v, scale): a point of ellipse i's boundary that no other ellipse contains (so on the
-    union's boundary), moved toward i's centre by ``scale``; 0 < d <= d_max. None if no
-    candidate qualifies."""
-    n = cov.n
-    i = rng.integers(0, n, size=CANDIDATES)
-    theta = rng.uniform(0.0, 2.0 * np.pi, size=CANDIDATES)
-    scale = rng.uniform(scales[0], scales[1], size=CANDIDATES)
-    cos, sin = np.cos(theta), np.sin(theta)
-    d1 = cov.D[i] + cov.a[i] * cos
-    v1 = cov.V[i] + cov.b[i] * sin
-    ed = (d1[:, None] - cov.D[None, :]) / cov.a[None, :]
-    ev = (v1[:, None] - cov.V[None, :]) / cov.b[None, :]
-    hi = 1.0 - ed * ed - ev * ev  # (CANDIDATES, n)
-    hi[np.arange(CANDIDATES), i] = 0.0
-    on_union = ~np.any(hi > 0.0, axis=1)
-    d = cov.D[i] + scale * cov.a[i] * cos
-    v = cov.V[i] + scale * cov.b[i] * sin
-    ok = np.flatnonzero(on_union & (d > 0.0) & (d <= params.d_max))
-    if ok.size == 0:
+    """(d, v, scale): a point near the union's boundary, with 0 < d <= d_top [m].
+
+    A distance is drawn uniformly over the covering's extent (up to d_top); on that column the
+    union's lowest (approaching side) or highest point, with equal odds, lies on some ellipse
+    i; the point is moved toward i's centre by a factor ``scale`` drawn from ``scales``. None
+    when no draw lands inside 0 < d <= d_top."""
+    lo = max(float(np.min(cov.D - cov.a)), 0.0)
+    hi = min(float(np.max(cov.D + cov.a)), d_top)
+    if not hi > lo:
         return None
-    k = int(ok[0])  # the candidates are already in random order
-    return float(d[k]), float(v[k]), float(scale[k])
+    for _ in range(DRAWS):
+        d = float(rng.uniform(lo, hi))
+        x = (d - cov.D) / cov.a
+        member = np.abs(x) < 1.0
+        lower = bool(rng.random() < 0.5)
+        scale = float(rng.uniform(scales[0], scales[1]))
+        if not member.any():
+            continue
+        half = np.where(member, cov.b * np.sqrt(np.maximum(1.0 - x * x, 0.0)), 0.0)
+        if lower:
+            i = int(np.argmin(np.where(member, cov.V - half, np.inf)))
+            v_edge = float(cov.V[i] - half[i])
+        else:
+            i = int(np.argmax(np.where(member, cov.V + half, -np.inf)))
+            v_edge = float(cov.V[i] + half[i])
+        d_s = float(cov.D[i] + scale * (d - cov.D[i]))
+        v_s = float(cov.V[i] + scale * (v_edge - cov.V[i]))
+        if 0.0 < d_s <= d_top:
+            return d_s, v_s, scale
+    return None
 
 
 def _lp_margin(phi: FloatArray, required: FloatArray, lb: FloatArray, ub: FloatArray) -> float:
@@ -626,6 +651,7 @@ def _pair_result(
     gamma: float,
     g: int,
     st: StateSamples,
+    skipped: int,
     conf: Configurations,
     worst: int,
 ) -> PairResult:
@@ -640,6 +666,7 @@ def _pair_result(
         pair=name,
         gamma=gamma,
         states=int(idx.size),
+        skipped=skipped,
         infeasible=int(np.count_nonzero(margin < 0.0)),
         min_margin_per_s=float(margin.min()) if idx.size else 0.0,
         multi_row_states=int(np.count_nonzero(multi)),

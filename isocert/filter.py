@@ -21,7 +21,7 @@ and never returns NaN: a failed solve falls back too.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -164,6 +164,18 @@ class SafetyFilter:
             return self._solve_only(problem_base, lb, ub)
 
         geo, uJ, u_drift, v_max, a_max = self.pair_bounds(kin, qdot, human_position, human_velocity)
+        if not s.enabled:
+            # Monitor only (the baselines): the nominal QP, with the pair states logged; the
+            # covering and the barrier are not evaluated (h is reported as 0).
+            nominal = self._solve_only(problem_base, lb, ub)
+            zeros = np.zeros(P)
+            d_max = np.array(
+                [self.safe_set(p, float(v_max[p]), float(a_max[p])).d_max for p in range(P)]
+            )
+            return replace(
+                nominal, d=geo.d, v_rel=geo.v, h=zeros, v_max=v_max, a_max=a_max,
+                active=geo.d <= d_max, inside=np.zeros(P, dtype=bool), slack=zeros,
+            )  # fmt: skip
         u_a_h = np.einsum("pi,pi->p", geo.u_s, human_acceleration[pr.region_index])
 
         sets = [self.safe_set(p, float(v_max[p]), float(a_max[p])) for p in range(P)]
@@ -188,10 +200,7 @@ class SafetyFilter:
             (touching & ~separating) | geo.degenerate | (~terms.inside & (geo.v < 0.0) & ~touching)
         )
         outside = bool(np.any(active & ~terms.inside))
-        if not s.enabled:  # monitor only: the nominal controller, with the pairs logged
-            hazard = np.zeros(P, dtype=bool)
-            separating = hazard
-        use_row = active & terms.inside & ~hazard & ~touching & s.enabled
+        use_row = active & terms.inside & ~hazard & ~touching
         lower = np.where(use_row, rows.lower, INACTIVE)
         phi = rows.phi
         if separating.any():
@@ -235,7 +244,7 @@ class SafetyFilter:
                 return self._brake(worst, uJ, lb, ub, True, "relaxed QP failed", status, common)
             qddot, slack = relaxed.x, relaxed.slack
         qddot = np.clip(qddot, lb, ub)
-        if s.discrete_guard and s.enabled:
+        if s.discrete_guard:
             exit_pair = _predicted_exit(geo, uJ, u_drift, u_a_h, qddot, sets, active, s.dt)
             if exit_pair >= 0:
                 return self._brake(

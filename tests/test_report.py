@@ -127,7 +127,8 @@ def test_html_shows_limits_with_units_and_sources(
             assert str(markupsafe.escape(source)) in html
     assert results["cell"]["urdf_sha256"] in html
     assert results["command"] in html
-    assert "not recorded in timeseries.csv" in html  # the human path is not in the CSV yet
+    # simulate writes the true human path (human.<region>.x/y/z), so Fig. 5 draws it.
+    assert "human path not recorded" not in html
 
 
 def test_render_is_deterministic_apart_from_the_timestamp(folder: Path) -> None:

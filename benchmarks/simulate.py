@@ -1,0 +1,82 @@
+"""Simulated seconds per wall second for the bundled paper cell, every run, one core.
+
+Compares, in the same process: the default (each run in a PyBullet world that also measures
+geometric distances) and the pure kinematic loop (no PyBullet). Prints JSON with the
+real-time factors and the peak memory (target: >= 10x real time, < 1 GB).
+
+    .venv/bin/python benchmarks/simulate.py
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import resource
+import time
+from pathlib import Path
+from typing import Any
+
+from isocert.build import load_cell
+from isocert.covering import CoveringCache
+from isocert.loop import KinematicPlant
+from isocert.simulate import simulate_cell
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _measure(cell: Any, cache: CoveringCache, *, pybullet: bool) -> dict[str, Any]:
+    plant = None if pybullet else (lambda c: KinematicPlant(c.spec.controller.dt))
+    t0 = time.perf_counter()
+    result = simulate_cell(cell, gammas=[1.0, 15.0], plant_factory=plant, cache=cache)
+    wall = time.perf_counter() - t0
+    runs = {
+        r.name: {
+            "sim_s": float(r.log.t[-1]),
+            "wall_s": r.wall_s,
+            "real_time_factor": float(r.log.t[-1]) / r.wall_s,
+        }
+        for r in result.runs
+    }
+    sim_total = sum(r["sim_s"] for r in runs.values())
+    return {
+        "runs": runs,
+        "sim_s_total": sim_total,
+        "wall_s_total": wall,
+        "real_time_factor_total": sim_total / wall,
+    }
+
+
+def main() -> None:
+    cell = load_cell(REPO / "cells" / "ur5_paper.yaml")
+    cache = CoveringCache(cell.spec.safety.ellipses)
+    # Warm the covering cache first: building (or loading) coverings is a one-time cost per
+    # normalised shape, timed separately from the runs.
+    t0 = time.perf_counter()
+    simulate_cell(
+        cell, gammas=[1.0, 15.0], cache=cache, plant_factory=lambda c: KinematicPlant(0.002)
+    )
+    warm = time.perf_counter() - t0
+    with_pybullet = _measure(cell, cache, pybullet=True)
+    kinematic_only = _measure(cell, cache, pybullet=False)
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(
+        json.dumps(
+            {
+                "benchmark": "simulate",
+                "cell": "cells/ur5_paper.yaml (5 runs: nominal, pfl_conservative, ssm, zcbf x2)",
+                "machine": {"python": platform.python_version(), "cpu": platform.machine()},
+                "warm_up_s": warm,
+                "pybullet": with_pybullet,
+                "kinematic_only": kinematic_only,
+                "pybullet_over_kinematic_wall": with_pybullet["wall_s_total"]
+                / kinematic_only["wall_s_total"],
+                "peak_memory_MB": peak_mb,
+                "targets": {"real_time_factor": 10.0, "peak_memory_MB": 1024},
+            },
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
