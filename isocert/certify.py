@@ -253,7 +253,7 @@ class CoveringCheck:
     ``coverage_si`` are those of the SI covering of the first state that used it."""
 
     key: Key
-    states: int
+    uses: int  # (state, pair) evaluations that used it
     outside_normalised: int
     coverage: float
     outside_si: int
@@ -262,7 +262,7 @@ class CoveringCheck:
     def to_json(self) -> dict[str, Any]:
         return {
             "key": list(self.key),
-            "states": self.states,
+            "uses": self.uses,
             "outside_points_normalised": self.outside_normalised,
             "coverage": self.coverage,
             "outside_points_si": self.outside_si,
@@ -480,11 +480,15 @@ class _Sampler:
         pos[r], vel[r] = x_h, v_h
         return pos, vel
 
-    def _covering(self, p: int, v_max: float, a_max: float) -> tuple[SafeSetParams, Covering]:
+    def _covering(
+        self, p: int, v_max: float, a_max: float, *, record: bool = True
+    ) -> tuple[SafeSetParams, Covering]:
+        """The pair's safe set and scaled covering; ``record`` counts it among those used."""
         params = self.safety.safe_set(p, v_max, a_max)
-        key = params_key(params, self.safety.cache.n)
-        count, first = self.keys.get(key, (0, params))
-        self.keys[key] = (count + 1, first)
+        if record:
+            key = params_key(params, self.safety.cache.n)
+            count, first = self.keys.get(key, (0, params))
+            self.keys[key] = (count + 1, first)
         return params, self.safety.cache.scaled(params)
 
     def _state(
@@ -498,7 +502,7 @@ class _Sampler:
         # The bounds depend on u_s and qdot only: place the point 1 m away to read them.
         pos, vel = self._humans(r, x_e - u, v_e)
         _, _, _, v_max, a_max = self.safety.pair_bounds(kin, qdot, pos, vel)
-        params, cov = self._covering(p, float(v_max[p]), float(a_max[p]))
+        params, cov = self._covering(p, float(v_max[p]), float(a_max[p]), record=False)
         d_top = min(params.d_max, self.s.max_distance_m)
         picked = _boundary_state(cov, d_top, self.s.scales, rng)
         if picked is None:  # no arc of the union's boundary inside 0 < d <= d_top
@@ -720,7 +724,7 @@ def _check_covering(
     si = cache.scaled(params)
     return CoveringCheck(
         key=key,
-        states=count,
+        uses=count,
         outside_normalised=outside_points(normalised, shape, boundary_samples),
         coverage=coverage(normalised, shape, columns),
         outside_si=outside_points(si, params, boundary_samples),

@@ -128,7 +128,7 @@ def test_states_are_inside_the_covering_near_its_boundary(certificate: Certifica
 def test_coverings_used_are_inside_s(certificate: Certificate) -> None:
     checks = certificate.coverings
     assert len(checks) >= 2  # many directions, so many normalised shapes
-    assert sum(c.states for c in checks) == certificate.states.d.shape[0]
+    assert sum(c.uses for c in checks) == certificate.states.d.shape[0]  # one pair
     assert certificate.outside_points == 0
     assert all(0.99 < c.coverage <= 1.0 and 0.99 < c.coverage_si <= 1.0 for c in checks)
 

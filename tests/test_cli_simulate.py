@@ -61,7 +61,9 @@ def test_unfiltered_cell_fails_with_the_failure_in_junit(tmp_path: Path) -> None
 def test_report_rerenders_a_results_folder(tmp_path: Path) -> None:
     out = tmp_path / "out"
     cell = _cell(tmp_path)
-    runner.invoke(app, ["simulate", str(cell), "--gamma", "15", "--out", str(out), "--duration", "1.0"])
+    runner.invoke(
+        app, ["simulate", str(cell), "--gamma", "15", "--out", str(out), "--duration", "1.0"]
+    )
     result = runner.invoke(app, ["report", str(out), "--no-pdf"])
     assert result.exit_code in (0, 1), result.output
     assert (out / "report.html").exists() and (out / "junit.xml").exists()

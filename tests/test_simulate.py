@@ -24,7 +24,7 @@ def paper() -> SimulationResult:
     return simulate_cell(load_cell(REPO / "cells" / "ur5_paper.yaml"), gammas=[1.0, 15.0])
 
 
-def _run(result: SimulationResult, name: str):  # noqa: ANN202
+def _run(result: SimulationResult, name: str):
     return next(r for r in result.runs if r.name == name)
 
 
