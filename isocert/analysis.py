@@ -13,8 +13,6 @@ the cell leaves the nominal motion untouched (the two runs must be identical).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,6 +23,7 @@ from isocert import __version__
 from isocert.build import Cell
 from isocert.covering import Covering, CoveringCache, coverage, outside_points
 from isocert.errors import CellError, ModelError
+from isocert.files import atomic_write
 from isocert.safeset import SafeSetParams
 from isocert.scenario import make_filter, pair_spec, task_frame_index
 
@@ -244,19 +243,11 @@ def write_analysis(result: AnalysisResult, out: Path) -> list[Path]:
     from isocert.report.figures_safeset import figure_barrier, figure_covering, figure_safe_set
 
     out.mkdir(parents=True, exist_ok=True)
-    written = [_atomic_json(out / "analysis.json", result.to_json())]
+    text = json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n"
+    written = [atomic_write(out / "analysis.json", text)]
     for i, pair in enumerate(result.pairs):
         # The first pair's figures sit beside analysis.json; the others in pairs/<pair>/.
         folder = out if i == 0 else out / "pairs" / pair.pair.replace(":", "_")
         for make in (figure_safe_set, figure_covering, figure_barrier):
             written += list(make(pair.params, pair.covering, folder))
     return written
-
-
-def _atomic_json(path: Path, data: Any) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=2, allow_nan=False)
-        fh.write("\n")
-    os.replace(tmp, path)
-    return path

@@ -526,9 +526,11 @@ class _Sampler:
             d_max[k] = pk_params.d_max
         terms = barrier_terms(geo.d[mine], geo.v[mine], D, V, A, B)
         own = int(np.flatnonzero(mine == p)[0])
-        sign = np.sign(terms.w_v)  # a_h along u_s lowers beta when it has w_v's sign
-        u_a_h = sign * self.s.human_acceleration_m_s2
         sub = _subset(geo, mine)
+        # One acceleration of the region, along the own pair's u_s with the sign of its w_v
+        # (that lowers its beta: the worst case for its row); the other rows see its component.
+        a_h = float(np.sign(terms.w_v[own])) * self.s.human_acceleration_m_s2 * sub.u_s[own]
+        u_a_h = sub.u_s @ a_h
         rows = cbf_rows(sub, terms, uJ[mine], u_drift[mine], u_a_h, 0.0)
         required = rows.lower[:, None] - self.gammas[None, :] * rows.h[:, None]  # (k, G)
         achievable = np.maximum(rows.phi * lb, rows.phi * ub).sum(axis=1)  # (k,)

@@ -10,8 +10,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import os
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -35,6 +33,7 @@ from isocert.checks import (
 )
 from isocert.covering import CoveringCache
 from isocert.errors import CellError
+from isocert.files import atomic_open, atomic_write
 from isocert.human import HumanSamples
 from isocert.loop import (
     CYCLE_SPEED_M_S,
@@ -356,7 +355,7 @@ def write_results(
     """
     out.mkdir(parents=True, exist_ok=True)
     data = result.to_json() | (meta or {})
-    written = [_atomic_write(out / "results.json", json.dumps(data, indent=2, allow_nan=False))]
+    written = [atomic_write(out / "results.json", json.dumps(data, indent=2, allow_nan=False))]
     pairs = result.cell.pair_names
     joints = result.cell.robot.joint_names
     human = result.human
@@ -406,18 +405,8 @@ def _write_timeseries(
         header += [f"human.{region}.{axis}" for axis in "xyz"]
         extra.append(xyz[:T])
     table = np.hstack(cols + per_pair + [f[:, None].astype(float) for f in flags] + extra)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".csv")
-    with os.fdopen(fd, "w", newline="") as fh:
+    with atomic_open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(header)
         writer.writerows(np.round(table, 9).tolist())
-    os.replace(tmp, path)
-    return path
-
-
-def _atomic_write(path: Path, text: str) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text + "\n")
-    os.replace(tmp, path)
     return path

@@ -269,7 +269,8 @@ def draw_variants(cell: Cell, settings: StressSettings) -> list[tuple[int, str, 
     base["safety"]["gamma"] = list(settings.gammas)
     offsets = _offsets(cell)
     out = []
-    for child in np.random.SeedSequence(settings.seed).spawn(settings.samples):
+    children = np.random.SeedSequence(settings.seed).spawn(settings.samples)
+    for index, child in enumerate(children):
         rng = np.random.default_rng(child)
         seed = int(rng.integers(0, 2**31 - 1))
         if takes and rng.random() < settings.recorded_fraction:
@@ -280,6 +281,7 @@ def draw_variants(cell: Cell, settings: StressSettings) -> list[tuple[int, str, 
         variant = json.loads(json.dumps(base))
         variant["human"]["motion"] = motion
         variant["sim"]["seed"] = seed
+        variant["name"] = f"{cell.spec.name} stress {settings.seed}:{index}"
         out.append((seed, kind, variant))
     return out
 
@@ -728,7 +730,7 @@ def _aggregate(result: StressResult) -> dict[str, Any]:
                 "sustained_contacts": _counts([r.sustained_contacts for _, r in runs]),
                 "cycle_time_s": _stats(cycle),
                 "not_completed": sum(r.cycle_time_s is None for _, r in runs),
-                "steps": _counts([r.steps for _, r in runs]),
+                "steps": _stats([float(r.steps) for _, r in runs]),
             }
         )
     kinds: dict[str, int] = {}

@@ -6,14 +6,12 @@ relative path is copied beside the new cell so that the pair works anywhere.
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
-import tempfile
 from importlib.resources import as_file, files
 from pathlib import Path
 
 from isocert.errors import IsocertError
+from isocert.files import atomic_write
 
 EXAMPLES = ("ur5_paper", "panda_pick_place")
 
@@ -47,25 +45,7 @@ def write_example(name: str, path: Path, *, force: bool = False) -> list[Path]:
         if target.exists() and not force:
             raise TemplateError(f"{target} exists; pass --force to overwrite it")
         with as_file(cells / relative) as source:
-            written.append(_copy(source, target))
+            written.append(atomic_write(target, source.read_bytes()))
         text = text.replace(f"urdf: {relative}", f"urdf: {target.name}", 1)
-    written.insert(0, _write(path, HEADER.format(name=name, file=path.name) + text))
+    written.insert(0, atomic_write(path, HEADER.format(name=name, file=path.name) + text))
     return written
-
-
-def _write(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-    return path
-
-
-def _copy(source: Path, target: Path) -> Path:
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".tmp-", suffix=target.suffix)
-    os.close(fd)
-    shutil.copyfile(source, tmp)
-    os.replace(tmp, target)
-    return target

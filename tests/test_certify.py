@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ from isocert.safeset import make_safe_set
 from isocert.scenario import make_filter
 
 CELLS = Path(__file__).resolve().parents[1] / "cells"
-FAST = {"boundary_samples": 256, "coverage_columns": 200}
+FAST: dict[str, Any] = {"boundary_samples": 256, "coverage_columns": 200}
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +52,7 @@ def _lp_max(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> float:
 
 def _independent_row(
     cell: Cell, q: np.ndarray, qdot: np.ndarray, x_h: np.ndarray, v_h: np.ndarray, u_a_h: float
-) -> tuple[np.ndarray, float, float, float, float, float]:
+) -> tuple[np.ndarray, float, float, float, float]:
     """phi (n,), beta, h, d, v of the single pair of the paper cell, from math.md sections
     2-5 written out here (eqs. 7-13, 22-25), with the filter's covering for that state."""
     cp, region = cell.control_points[0], cell.regions[0]
@@ -148,9 +149,9 @@ def test_finds_the_states_where_the_robot_cannot_brake(
     """A person's arm accelerating at 2 m/s^2 toward the tool: the paper's UR5 (40 rad/s^2)
     can out-brake it in most states, the same UR5 limited to 0.5 rad/s^2 in none."""
     weak = _variant(paper, tmp_path, joint_acceleration_limit=0.5)
-    kw = dict(configurations=configurations, samples=30, seed=1, human_acceleration_m_s2=2.0)
-    strong_cert = certify(paper, **kw, **FAST)  # type: ignore[arg-type]
-    weak_cert = certify(weak, **kw, **FAST)  # type: ignore[arg-type]
+    kw: dict[str, Any] = {"samples": 30, "seed": 1, "human_acceleration_m_s2": 2.0} | FAST
+    strong_cert = certify(paper, configurations=configurations, **kw)
+    weak_cert = certify(weak, configurations=configurations, **kw)
     for cert in (strong_cert, weak_cert):
         assert cert.outside_points == 0
     strong_st, weak_st = strong_cert.states, weak_cert.states

@@ -11,11 +11,10 @@ No timestamps or host names are written, so the same verdict gives the same byte
 
 from __future__ import annotations
 
-import os
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from isocert.files import atomic_write
 from isocert.verdict import FAMILIES, Check, Verdict
 
 
@@ -75,13 +74,4 @@ def junit_xml(verdict: Verdict) -> bytes:
 
 def write_junit(verdict: Verdict, path: Path) -> Path:
     """Write ``junit_xml(verdict)`` to ``path`` atomically (temporary file + os.replace)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".xml")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(junit_xml(verdict))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, junit_xml(verdict))

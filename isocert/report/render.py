@@ -16,8 +16,6 @@ import base64
 import csv
 import json
 import math
-import os
-import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -28,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from isocert.errors import IsocertError
+from isocert.files import atomic_write
 from isocert.report.figures_runs import (
     RunSeries,
     figure_distance_velocity,
@@ -736,23 +735,11 @@ def html_to_pdf(html: str) -> bytes:
     return pdf
 
 
-def _atomic_write(path: Path, data: bytes) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def write_verdict_json(verdict: Verdict, path: Path) -> Path:
     """The verdict and every check as JSON (for ``--json PATH``), written atomically."""
     path.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(verdict.to_json(), indent=2, allow_nan=False) + "\n"
-    return _atomic_write(path, text.encode("utf-8"))
+    return atomic_write(path, text.encode("utf-8"))
 
 
 def render_report(folder: Path, *, pdf: bool = True) -> ReportFiles:
@@ -771,7 +758,7 @@ def render_report(folder: Path, *, pdf: bool = True) -> ReportFiles:
     pdf_bytes = html_to_pdf(html) if pdf else None
     t2 = time.perf_counter()
     # Everything is made before anything is replaced: an interruption keeps the old set whole.
-    html_path = _atomic_write(folder / "report.html", html.encode("utf-8"))
-    pdf_path = _atomic_write(folder / "report.pdf", pdf_bytes) if pdf_bytes is not None else None
+    html_path = atomic_write(folder / "report.html", html.encode("utf-8"))
+    pdf_path = atomic_write(folder / "report.pdf", pdf_bytes) if pdf_bytes is not None else None
     junit = write_junit(verdict, folder / "junit.xml")
     return ReportFiles(html_path, pdf_path, junit, verdict, t1 - t0, t2 - t1)
