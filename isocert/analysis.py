@@ -28,6 +28,7 @@ from isocert.safeset import SafeSetParams
 from isocert.scenario import make_filter, pair_spec, task_frame_index
 
 DOWN = np.array([0.0, 0.0, -1.0])
+SERIES_STRIDE = 10
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,13 @@ class NominalProfile:
                     },
                     "min_distance_m": float(self.d[:, i].min()),
                     "would_be_active_fraction": self.active_fraction[i],
+                    # Every SERIES_STRIDE-th control step (20 ms at the default 2 ms).
+                    "series": {
+                        "t_s": self.t[::SERIES_STRIDE].round(6).tolist(),
+                        "v_max_m_s": self.v_max[::SERIES_STRIDE, i].round(6).tolist(),
+                        "a_max_m_s2": self.a_max[::SERIES_STRIDE, i].round(6).tolist(),
+                        "d_m": self.d[::SERIES_STRIDE, i].round(6).tolist(),
+                    },
                 }
                 for i, name in enumerate(pairs)
             ],
