@@ -61,7 +61,7 @@ def coverage_table(qs: list[float], ns: list[int]) -> tuple[list[dict[str, Any]]
         for q in qs:
             p = params_for(q, braking)
             for n in ns:
-                cache = CoveringCache(n)
+                cache = CoveringCache(n, directory=None)
                 cov = cache.scaled(p)
                 nc = cache.normalised(p)
                 margin = edge_margin(cov, p)
@@ -90,7 +90,7 @@ def hot_path(n: int, count: int, repeats: int) -> dict[str, Any]:
         make_safe_set(V_PFL, float(vm), float(am))
         for vm, am in zip(rng.uniform(1.0, 1.9, count), rng.uniform(22.0, 42.0, count), strict=True)
     ]
-    cache = CoveringCache(n)
+    cache = CoveringCache(n, directory=None)
     t0 = time.perf_counter()
     for p in stream:
         cache.scaled(p)

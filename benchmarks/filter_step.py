@@ -83,6 +83,8 @@ def _time_case(
         out[name] = {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99))}
     if "cvxpy" in out and "daqp" in out:
         out["cvxpy_over_daqp_median"] = out["cvxpy"]["median_us"] / out["daqp"]["median_us"]
+    if "daqp-cold" in out and "daqp" in out:
+        out["cold_over_warm_median"] = out["daqp-cold"]["median_us"] / out["daqp"]["median_us"]
     return out
 
 
@@ -93,9 +95,9 @@ def main() -> None:
     args = parser.parse_args()
     cell = load_cell(REPO / "cells" / "ur5_paper.yaml")
     one = _time_case(cell, ["tool0"], 1, args.steps, ["daqp"])
-    one_ref = _time_case(cell, ["tool0"], 1, args.cvxpy_steps, ["daqp", "cvxpy"])
+    one_ref = _time_case(cell, ["tool0"], 1, args.cvxpy_steps, ["daqp", "daqp-cold", "cvxpy"])
     ten = _time_case(cell, UR5_POINTS, 2, args.steps, ["daqp"])
-    ten_ref = _time_case(cell, UR5_POINTS, 2, args.cvxpy_steps, ["daqp", "cvxpy"])
+    ten_ref = _time_case(cell, UR5_POINTS, 2, args.cvxpy_steps, ["daqp", "daqp-cold", "cvxpy"])
     print(
         json.dumps(
             {

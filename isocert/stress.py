@@ -16,8 +16,10 @@ workers (identical JSON apart from the timing fields, see ``to_json(timings=Fals
 Executors: ``local``, a process pool (``concurrent.futures.ProcessPoolExecutor``, spawned
 processes) of ``workers`` processes; ``dask``, Dask distributed — a client of the scheduler
 at ``scheduler`` when given (its workers must see the cell, URDF and take files at the same
-absolute paths and have isocert installed), else a ``LocalCluster`` of ``workers``
-single-threaded processes that is closed afterwards.
+absolute paths and have isocert installed; start them with MALLOC_TOP_PAD_=67108864, see
+``_tune_malloc``), else a ``LocalCluster`` of ``workers`` single-threaded processes that is
+closed afterwards. Both start processes by spawning: call ``stress`` from a script under
+``if __name__ == "__main__":``.
 
 Each variant is a complete cell file with absolute paths; the worst ones are written by
 ``write_stress`` as ``worst/<index>.yaml``. ``simulate_cell`` on such a file with the same
@@ -27,6 +29,7 @@ mode the point-model numbers are the same, and geometric contacts are added).
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import json
 import math
@@ -553,15 +556,21 @@ def _run_dask(
         raise ModelError(
             "stress: executor 'dask' needs Dask distributed: pip install 'dask[distributed]'"
         ) from None
+    import dask
+
     cluster = None
     if scheduler is None:
-        cluster = distributed.LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=40,
-        )
+        # Tasks run in a worker thread, whose malloc arena only honours a top pad set before
+        # the process starts (see _tune_malloc): the nanny sets it when it spawns them.
+        pad = {"distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_": str(_PAD_BYTES)}
+        with dask.config.set(pad):
+            cluster = distributed.LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=40,
+            )
         client = distributed.Client(cluster)
     else:
         client = distributed.Client(scheduler, timeout=timeout_s or 30)
@@ -590,6 +599,33 @@ def _run_dask(
 #: Per worker process: the base cells (by path) and one covering cache.
 _BASES: dict[str, Cell] = {}
 _CACHES: dict[int, Any] = {}
+_TUNED: list[bool] = []
+#: glibc mallopt parameters and the values a worker sets (bytes).
+_M_TRIM_THRESHOLD, _M_TOP_PAD = -1, -2
+_TRIM_BYTES, _PAD_BYTES = 128 << 20, 64 << 20
+
+
+def _tune_malloc() -> None:
+    """Keep freed heap memory in the worker instead of returning it to the kernel.
+
+    Every control step allocates and frees small NumPy temporaries at the top of the heap;
+    glibc's default trims the heap and the next step faults the pages back in: measured 40 %
+    of a run's time in the kernel. A 64 MiB top pad removes it (the results do not change).
+    Set here, it acts on the main thread's arena (process-pool workers); a thread's arena
+    (Dask runs tasks in a worker thread) needs MALLOC_TOP_PAD_ in the environment before the
+    process starts, which ``_run_dask`` sets for the LocalCluster it starts (start the
+    workers of a remote scheduler with MALLOC_TOP_PAD_=67108864). Skipped where the C
+    library has no mallopt (not glibc)."""
+    if _TUNED:
+        return
+    _TUNED.append(True)
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return
+    mallopt(_M_TRIM_THRESHOLD, _TRIM_BYTES)
+    mallopt(_M_TOP_PAD, _PAD_BYTES)
 
 
 def run_job(job: _Job) -> SampleOutcome:
@@ -598,6 +634,7 @@ def run_job(job: _Job) -> SampleOutcome:
     from isocert.loop import KinematicPlant
     from isocert.simulate import simulate_cell
 
+    _tune_malloc()
     base = _BASES.get(job.base_path)
     if base is None:
         base = _BASES[job.base_path] = load_cell(job.base_path)
