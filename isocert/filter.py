@@ -164,25 +164,24 @@ class SafetyFilter:
             return self._solve_only(problem_base, lb, ub)
 
         geo, uJ, u_drift, v_max, a_max = self.pair_bounds(kin, qdot, human_position, human_velocity)
-        if not s.enabled:
-            # Monitor only (the baselines): the nominal QP, with the pair states logged; the
-            # covering and the barrier are not evaluated (h is reported as 0).
+        sets = [self.safe_set(p, float(v_max[p]), float(a_max[p])) for p in range(P)]
+        d_max = np.array([params.d_max for params in sets])
+        if not s.enabled or not (self._previous_infeasible or np.any(geo.d <= d_max)):
+            # Monitor only (the baselines), or no pair within d_max: no row can act, so the
+            # result is the nominal QP; the covering and the barrier are not evaluated (h is
+            # reported as 0 for pairs beyond d_max).
             nominal = self._solve_only(problem_base, lb, ub)
             zeros = np.zeros(P)
-            d_max = np.array(
-                [self.safe_set(p, float(v_max[p]), float(a_max[p])).d_max for p in range(P)]
-            )
             return replace(
                 nominal, d=geo.d, v_rel=geo.v, h=zeros, v_max=v_max, a_max=a_max,
                 active=geo.d <= d_max, inside=np.zeros(P, dtype=bool), slack=zeros,
+                a_max_clipped=any(params.a_max_clipped for params in sets),
             )  # fmt: skip
         u_a_h = np.einsum("pi,pi->p", geo.u_s, human_acceleration[pr.region_index])
 
-        sets = [self.safe_set(p, float(v_max[p]), float(a_max[p])) for p in range(P)]
         covs = [self.cache.scaled(params) for params in sets]
         self.coverings[:] = covs
         clipped = any(params.a_max_clipped for params in sets)
-        d_max = np.array([params.d_max for params in sets])
         if P == 1:  # no copies: views of the one covering
             D, V, A, B = covs[0].D[None], covs[0].V[None], covs[0].a[None], covs[0].b[None]
         else:

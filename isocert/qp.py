@@ -104,13 +104,17 @@ class DaqpBackend:
         self._warm = warm_start
         self._dual: FloatArray | None = None
         self._regulariser: tuple[int, float, FloatArray] | None = None
+        self._sense: dict[int, NDArray[np.int32]] = {}
 
     def _hessian(self, p: QpProblem) -> tuple[FloatArray, FloatArray]:
         n = p.A.shape[1]
         if self._regulariser is None or self._regulariser[:2] != (n, p.lam):
             self._regulariser = (n, p.lam, 2.0 * p.lam * np.eye(n))
-        H = 2.0 * (p.A.T @ p.A) + self._regulariser[2]
-        return H, -2.0 * (p.A.T @ p.t)
+        At = p.A.T
+        H = At @ p.A
+        H *= 2.0
+        H += self._regulariser[2]
+        return H, -2.0 * (At @ p.t)
 
     def solve(self, problem: QpProblem, *, relaxed: bool = False) -> QpSolution:
         p = problem
@@ -125,15 +129,18 @@ class DaqpBackend:
         upper[:n], upper[n:] = p.ub, 1e30
         lower = np.empty(n + k)
         lower[:n], lower[n:] = p.lb, p.lower[active]
-        sense = np.zeros(n + k, dtype=np.int32)
+        sense = self._sense.get(n + k)
+        if sense is None:  # DAQP may write the active set into it: one per size, reused
+            sense = self._sense[n + k] = np.zeros(n + k, dtype=np.int32)
+        sense[:] = 0
         dual = (
             self._dual
             if self._warm and self._dual is not None and len(self._dual) == n + k
             else None
         )
-        x, _, exitflag, info = self._solve(
-            H, f, np.ascontiguousarray(C), upper, lower, sense, dual_start=dual
-        )
+        if not C.flags.c_contiguous:
+            C = np.ascontiguousarray(C)
+        x, _, exitflag, info = self._solve(H, f, C, upper, lower, sense, dual_start=dual)
         x = np.asarray(x, dtype=float)
         self._dual = info["lam"] if self._warm else None
         if exitflag == -1:

@@ -35,7 +35,6 @@ import json
 import math
 import multiprocessing
 import os
-import tempfile
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
@@ -51,6 +50,7 @@ from numpy.typing import NDArray
 from isocert.build import Cell, load_cell
 from isocert.cell import ViconMotionSpec, parse_cell
 from isocert.errors import CellError, ModelError
+from isocert.files import atomic_write
 
 FloatArray = NDArray[np.float64]
 Executor = Literal["local", "dask"]
@@ -875,8 +875,10 @@ def write_stress(result: StressResult, out: Path, meta: dict[str, Any] | None = 
     atomically; returns the paths written. ``meta`` is merged into the top of stress.json."""
     out.mkdir(parents=True, exist_ok=True)
     data = result.to_json() | (meta or {})
-    written = [_atomic(out / "stress.json", json.dumps(data, indent=2, allow_nan=False) + "\n")]
-    written.append(_atomic(out / "junit.xml", stress_junit(result).decode("utf-8")))
+    written = [
+        atomic_write(out / "stress.json", json.dumps(data, indent=2, allow_nan=False) + "\n")
+    ]
+    written.append(atomic_write(out / "junit.xml", stress_junit(result)))
     folder = out / "worst"
     folder.mkdir(exist_ok=True)
     for o in result.worst_cases():
@@ -887,13 +889,5 @@ def write_stress(result: StressResult, out: Path, meta: dict[str, Any] | None = 
             "stress.json (worst).\n"
         )
         text = header + yaml.safe_dump(o.cell, sort_keys=False, allow_unicode=True)
-        written.append(_atomic(folder / f"{o.index}.yaml", text))
+        written.append(atomic_write(folder / f"{o.index}.yaml", text))
     return written
-
-
-def _atomic(path: Path, text: str) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-    return path
