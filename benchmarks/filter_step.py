@@ -21,6 +21,7 @@ from isocert.build import load_cell
 from isocert.covering import CoveringCache
 from isocert.filter import FilterSettings, PairSpec, SafetyFilter
 from isocert.qp import make_backend
+from isocert.runtime import tune_malloc
 
 REPO = Path(__file__).resolve().parents[1]
 UR5_POINTS = ["tool0", "wrist_3_link", "wrist_2_link", "wrist_1_link", "forearm_link"]
@@ -93,6 +94,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--cvxpy-steps", type=int, default=300)
     args = parser.parse_args()
+    tune_malloc()  # as `isocert simulate` does
     cell = load_cell(REPO / "cells" / "ur5_paper.yaml")
     one = _time_case(cell, ["tool0"], 1, args.steps, ["daqp"])
     one_ref = _time_case(cell, ["tool0"], 1, args.cvxpy_steps, ["daqp", "daqp-cold", "cvxpy"])

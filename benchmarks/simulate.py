@@ -19,6 +19,7 @@ from typing import Any
 from isocert.build import load_cell
 from isocert.covering import CoveringCache
 from isocert.loop import KinematicPlant
+from isocert.runtime import tune_malloc
 from isocert.simulate import simulate_cell
 
 REPO = Path(__file__).resolve().parents[1]
@@ -47,6 +48,7 @@ def _measure(cell: Any, cache: CoveringCache, *, pybullet: bool) -> dict[str, An
 
 
 def main() -> None:
+    tune_malloc()  # as `isocert simulate` does
     cell = load_cell(REPO / "cells" / "ur5_paper.yaml")
     cache = CoveringCache(cell.spec.safety.ellipses)
     # Warm the covering cache first: building (or loading) coverings is a one-time cost per

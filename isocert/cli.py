@@ -288,6 +288,9 @@ def simulate(
         )
         err_console.print(f"[bold red]error:[/] {escape(str(cell))}: file not found{hint}")
         raise typer.Exit(EXIT_USAGE)
+    from isocert.runtime import tune_malloc
+
+    tune_malloc()
     loaded = _run(lambda: load_cell(cell))
     plan = planned_runs(loaded, gammas)
     cache = CoveringCache(loaded.spec.safety.ellipses)

@@ -29,7 +29,6 @@ mode the point-model numbers are the same, and geometric contacts are added).
 
 from __future__ import annotations
 
-import ctypes
 import dataclasses
 import json
 import math
@@ -51,6 +50,7 @@ from isocert.build import Cell, load_cell
 from isocert.cell import ViconMotionSpec, parse_cell
 from isocert.errors import CellError, ModelError
 from isocert.files import atomic_write
+from isocert.runtime import PAD_BYTES, tune_malloc
 
 FloatArray = NDArray[np.float64]
 Executor = Literal["local", "dask"]
@@ -562,7 +562,7 @@ def _run_dask(
     if scheduler is None:
         # Tasks run in a worker thread, whose malloc arena only honours a top pad set before
         # the process starts (see _tune_malloc): the nanny sets it when it spawns them.
-        pad = {"distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_": str(_PAD_BYTES)}
+        pad = {"distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_": str(PAD_BYTES)}
         with dask.config.set(pad):
             cluster = distributed.LocalCluster(
                 n_workers=workers,
@@ -599,33 +599,6 @@ def _run_dask(
 #: Per worker process: the base cells (by path) and one covering cache.
 _BASES: dict[str, Cell] = {}
 _CACHES: dict[int, Any] = {}
-_TUNED: list[bool] = []
-#: glibc mallopt parameters and the values a worker sets (bytes).
-_M_TRIM_THRESHOLD, _M_TOP_PAD = -1, -2
-_TRIM_BYTES, _PAD_BYTES = 128 << 20, 64 << 20
-
-
-def _tune_malloc() -> None:
-    """Keep freed heap memory in the worker instead of returning it to the kernel.
-
-    Every control step allocates and frees small NumPy temporaries at the top of the heap;
-    glibc's default trims the heap and the next step faults the pages back in: measured 40 %
-    of a run's time in the kernel. A 64 MiB top pad removes it (the results do not change).
-    Set here, it acts on the main thread's arena (process-pool workers); a thread's arena
-    (Dask runs tasks in a worker thread) needs MALLOC_TOP_PAD_ in the environment before the
-    process starts, which ``_run_dask`` sets for the LocalCluster it starts (start the
-    workers of a remote scheduler with MALLOC_TOP_PAD_=67108864). Skipped where the C
-    library has no mallopt (not glibc)."""
-    if _TUNED:
-        return
-    _TUNED.append(True)
-    try:
-        libc = ctypes.CDLL(None)
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):
-        return
-    mallopt(_M_TRIM_THRESHOLD, _TRIM_BYTES)
-    mallopt(_M_TOP_PAD, _PAD_BYTES)
 
 
 def run_job(job: _Job) -> SampleOutcome:
@@ -634,7 +607,7 @@ def run_job(job: _Job) -> SampleOutcome:
     from isocert.loop import KinematicPlant
     from isocert.simulate import simulate_cell
 
-    _tune_malloc()
+    tune_malloc()
     base = _BASES.get(job.base_path)
     if base is None:
         base = _BASES[job.base_path] = load_cell(job.base_path)
