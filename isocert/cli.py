@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import sys
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -413,6 +414,131 @@ def _print_runs(data: dict[str, Any]) -> None:
             str(inv["fallback_steps"]),
         )  # fmt: skip
     console.print(table)
+
+
+@app.command()
+def certify(
+    cell: CellArg,
+    out: Annotated[Path, typer.Option("--out", help="Output folder for certificate.json.")] = Path(
+        "reports"
+    ),
+    configurations: Annotated[
+        int, typer.Option("--configurations", help="Robot states along the nominal task.")
+    ] = 40,
+    samples: Annotated[
+        int, typer.Option("--samples", help="Human states per configuration and pair.")
+    ] = 100,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the state sampling.")] = 0,
+    human_acceleration: Annotated[
+        float,
+        typer.Option("--human-acceleration", help="Person's acceleration toward the robot, m/s^2."),
+    ] = 0.0,
+) -> None:
+    """Sampled forward-invariance certificate: can the robot keep the barrier condition?
+
+    For configurations along the nominal task and human states near the covering boundary,
+    checks that some admissible qddot satisfies the ZCBF row, and that every covering lies
+    inside S. Exit code 0 if no sampled state is infeasible, 1 otherwise, 2 on bad input.
+    """
+    from isocert.build import load_cell
+    from isocert.certify import certify as run_certify
+    from isocert.files import atomic_write
+
+    loaded = _run(lambda: load_cell(cell))
+    result = _run(
+        lambda: run_certify(
+            loaded,
+            configurations=configurations,
+            samples=samples,
+            seed=seed,
+            human_acceleration_m_s2=human_acceleration,
+        )
+    )
+    data = result.to_json()
+    path = _run(
+        lambda: atomic_write(out / "certificate.json", json.dumps(data, indent=2, allow_nan=False))
+    )
+    share = 100.0 * result.fraction_infeasible
+    colour = "green" if result.passed else "red"
+    console.print(
+        f"[bold {colour}]{'PASS' if result.passed else 'FAIL'}[/]: {result.infeasible} sampled "
+        f"states ({share:.1f} %) have no admissible qddot; {result.outside_points} covering "
+        f"boundary samples outside S. Details: {path}"
+    )
+    raise typer.Exit(EXIT_OK if result.passed else EXIT_FAIL)
+
+
+@app.command()
+def stress(
+    cell: CellArg,
+    samples: Annotated[int, typer.Option("--samples", help="Randomised human motions.")] = 20,
+    seed: Annotated[int, typer.Option("--seed", help="Master seed of every draw.")] = 0,
+    executor: Annotated[
+        str, typer.Option("--executor", help="local (process pool) or dask (distributed).")
+    ] = "local",
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786."),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Processes; default: all cores.")
+    ] = None,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Horizon of every run, s.")
+    ] = None,
+    pybullet: Annotated[
+        bool, typer.Option("--pybullet", help="Run in PyBullet (geometric contacts; slower).")
+    ] = False,
+    out: Annotated[
+        Path, typer.Option("--out", help="Output folder: stress.json, junit.xml, worst/.")
+    ] = Path("reports/stress"),
+) -> None:
+    """Monte Carlo stress test: N randomised human motions against the ZCBF runs.
+
+    The same seed gives the same aggregate whatever the executor and the number of workers.
+    The worst cases are saved as cell files that `isocert simulate` replays.
+    Exit code 0 if every sample passes, 1 if any fails, 2 on bad input.
+    """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from isocert.build import load_cell
+    from isocert.stress import stress as run_stress
+    from isocert.stress import write_stress
+
+    if executor not in ("local", "dask"):
+        err_console.print(f"[bold red]error:[/] --executor {escape(executor)}: use local or dask")
+        raise typer.Exit(EXIT_USAGE)
+    loaded = _run(lambda: load_cell(cell))
+    with Progress(
+        "[bold]stress", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+        console=err_console,
+    ) as bar:  # fmt: skip
+        task = bar.add_task("samples", total=samples)
+        result = _run(
+            lambda: run_stress(
+                loaded,
+                samples=samples,
+                seed=seed,
+                executor=executor,  # type: ignore[arg-type]
+                workers=workers,
+                scheduler=scheduler,
+                duration_s=duration,
+                plant="pybullet" if pybullet else "kinematic",
+                progress=lambda done, total: bar.update(task, completed=done, total=total),
+            )
+        )
+    _run(lambda: write_stress(result, out))
+    failures = [
+        case.get("message", "")
+        for case in ET.fromstring((out / "junit.xml").read_bytes()).iter("failure")
+    ]
+    console.print(f"wrote {out}/stress.json, junit.xml and worst/*.yaml")
+    if failures:
+        console.print(f"[bold red]FAIL[/]: {len(failures)} check(s) failed")
+        for message in failures[:8]:
+            console.print(f"  - {escape(message)}", highlight=False)
+        raise typer.Exit(EXIT_FAIL)
+    console.print("[bold green]PASS[/]: every sample within E_max and inside S")
 
 
 def _print_body_regions(rows: Sequence[dict[str, Any]]) -> None:

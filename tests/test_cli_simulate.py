@@ -107,3 +107,23 @@ def test_simulate_without_a_cell_file_says_how_to_start(
     assert result.exit_code == 2
     assert "cell.yaml" in result.output and "isocert init" in result.output
     assert "Traceback" not in result.output
+
+
+def test_certify_reports_the_infeasible_fraction_and_fails(tmp_path: Path) -> None:
+    args = ["certify", str(PAPER), "--out", str(tmp_path), "--configurations", "4"]
+    result = runner.invoke(app, [*args, "--samples", "20"])
+    data = json.loads((tmp_path / "certificate.json").read_text())
+    # The exit code follows the certificate, whatever it finds on this cell.
+    assert result.exit_code == (0 if data["passed"] else 1), result.output
+    assert "have no admissible qddot" in result.output
+
+
+def test_stress_writes_replayable_worst_cases(tmp_path: Path) -> None:
+    args = ["stress", str(PAPER), "--samples", "2", "--workers", "1", "--duration", "1.0"]
+    result = runner.invoke(app, [*args, "--out", str(tmp_path)])
+    assert result.exit_code in (0, 1), result.output
+    assert (tmp_path / "stress.json").exists() and (tmp_path / "junit.xml").exists()
+    worst = sorted((tmp_path / "worst").glob("*.yaml"))
+    assert worst
+    check = runner.invoke(app, ["validate", str(worst[0])])
+    assert check.exit_code == 0, check.output
