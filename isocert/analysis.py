@@ -198,8 +198,8 @@ def analyze_cell(
 
 
 def _nominal_profile(cell: Cell, cache: CoveringCache, human0: np.ndarray | None) -> NominalProfile:
-    from isocert.loop import HumanTrack, KinematicPlant, RunSpec, run
-    from isocert.scenario import build_reference
+    from isocert.loop import HumanTrack, KinematicPlant, run
+    from isocert.scenario import build_reference, run_spec
 
     dt = cell.spec.controller.dt
     frame_ids, task_point = task_frame_index(cell)
@@ -211,16 +211,11 @@ def _nominal_profile(cell: Cell, cache: CoveringCache, human0: np.ndarray | None
     zeros = np.zeros((steps, R, 3))
     here = np.broadcast_to(static, (steps, R, 3))
 
-    def spec() -> RunSpec:
-        return RunSpec(
-            "nominal", cell.robot, frame_ids, task_point, reference, cell.initial_q, dt,
-            cell.spec.controller.kp, cell.spec.controller.kd, steps,
-        )  # fmt: skip
-
     def once(enabled: bool, human: np.ndarray) -> Any:
         safety = make_filter(cell, 15.0, enabled=enabled, solver="daqp", cache=cache)
         track = HumanTrack(human, zeros, human, zeros, zeros)
-        return run(spec(), safety, track, KinematicPlant(dt))
+        spec = run_spec(cell, "nominal", steps, reference=reference)
+        return run(spec, safety, track, KinematicPlant(dt))
 
     plain = once(False, far)
     filtered = once(True, far)

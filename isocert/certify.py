@@ -49,9 +49,9 @@ from isocert.covering import (
 )
 from isocert.errors import ModelError
 from isocert.filter import SafetyFilter
-from isocert.loop import SETTLE_S, HumanTrack, KinematicPlant, RunLog, RunSpec, run
+from isocert.loop import SETTLE_S, HumanTrack, KinematicPlant, RunLog, run
 from isocert.safeset import SafeSetParams, braking_bound
-from isocert.scenario import build_reference, make_filter, task_frame_index
+from isocert.scenario import build_reference, make_filter, run_spec, task_frame_index
 from isocert.zcbf import PairGeometry, barrier_terms, cbf_rows
 
 FloatArray = NDArray[np.float64]
@@ -114,18 +114,7 @@ def nominal_configurations(
     track = HumanTrack(far, zeros, far, zeros, zeros)
     cache = cache or CoveringCache(cell.spec.safety.ellipses)
     safety = make_filter(cell, 1.0, enabled=False, solver=solver, cache=cache)
-    spec = RunSpec(
-        method="nominal",
-        robot=cell.robot,
-        frame_ids=frame_ids,
-        task_point=task_point,
-        reference=reference,
-        q0=cell.initial_q,
-        dt=dt,
-        kp=cell.spec.controller.kp,
-        kd=cell.spec.controller.kd,
-        horizon_steps=steps,
-    )
+    spec = run_spec(cell, "nominal", steps, reference=reference)
     log = run(spec, safety, track, KinematicPlant(dt))
     return configurations_from_log(log, count, "nominal task, nobody in the cell")
 

@@ -48,7 +48,7 @@ from isocert.human import (
     static,
 )
 from isocert.human.synthetic import REACHING_ACCELERATION_MPS2
-from isocert.loop import HumanTrack, SsmSettings
+from isocert.loop import HumanTrack, Method, RunSpec, SsmSettings
 from isocert.qp import make_backend
 
 FloatArray = NDArray[np.float64]
@@ -296,3 +296,35 @@ def pfl_time_scale(reference: Reference, v_cap: float, dt: float) -> float:
 
 
 ProgressFn = Callable[[int], None]
+
+
+def run_spec(
+    cell: Cell,
+    method: Method,
+    horizon_steps: int,
+    *,
+    reference: Reference | None = None,
+    gamma: float | None = None,
+    time_scale: float = 1.0,
+    ssm: SsmSettings | None = None,
+) -> RunSpec:
+    """The RunSpec of one run of ``cell`` (its robot, task reference, q0 and controller)."""
+    frame_ids, task_point = task_frame_index(cell)
+    if reference is None:
+        reference = build_reference(cell, frame_ids, task_point)
+    c = cell.spec.controller
+    return RunSpec(
+        method=method,
+        robot=cell.robot,
+        frame_ids=frame_ids,
+        task_point=task_point,
+        reference=reference,
+        q0=cell.initial_q,
+        dt=c.dt,
+        kp=c.kp,
+        kd=c.kd,
+        horizon_steps=horizon_steps,
+        gamma=gamma,
+        time_scale=time_scale,
+        ssm=ssm,
+    )

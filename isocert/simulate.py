@@ -41,7 +41,6 @@ from isocert.loop import (
     Method,
     Plant,
     RunLog,
-    RunSpec,
     run,
 )
 from isocert.scenario import (
@@ -50,6 +49,7 @@ from isocert.scenario import (
     human_track,
     make_filter,
     pfl_time_scale,
+    run_spec,
     ssm_settings,
     task_frame_index,
 )
@@ -245,17 +245,11 @@ def simulate_cell(
         enabled = method == "zcbf" and cell.spec.safety.filter == "zcbf"
         safety = make_filter(cell, gamma or 1.0, enabled=enabled, solver=solver, cache=cache)
         scale = scale_pfl if method == "pfl_conservative" else 1.0
-        spec = RunSpec(
-            method=method,
-            robot=cell.robot,
-            frame_ids=frame_ids,
-            task_point=task_point,
+        spec = run_spec(
+            cell,
+            method,
+            track.steps,
             reference=reference,
-            q0=cell.initial_q,
-            dt=dt,
-            kp=cell.spec.controller.kp,
-            kd=cell.spec.controller.kd,
-            horizon_steps=track.steps,
             gamma=gamma,
             time_scale=scale,
             ssm=ssm_settings(cell) if method == "ssm" else None,
