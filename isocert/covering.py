@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,6 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from isocert.errors import ModelError
+from isocert.files import atomic_open
 from isocert.safeset import W_FLOOR, Braking, SafeSetParams, braking_bound
 
 FloatArray = NDArray[np.float64]
@@ -748,11 +748,8 @@ def _save(directory: Path, nc: NormalisedCovering) -> None:
     """Write atomically; a cache that cannot be written is skipped, never an error."""
     path = _file(directory, nc.key)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
-        with os.fdopen(fd, "wb") as fh:
+        with atomic_open(path, "wb") as fh:
             np.savez(fh, D=nc.D, V=nc.V, a=nc.a, b=nc.b, coverage=nc.coverage)
-        os.replace(tmp, path)
     except OSError:
         return
 
