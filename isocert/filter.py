@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from isocert.covering import Covering, CoveringCache
-from isocert.qp import INACTIVE, QpBackend, QpProblem
+from isocert.qp import INACTIVE, QpBackend, QpProblem, QpSolution
 from isocert.robot import PointKinematics
 from isocert.safeset import Braking, Kind, SafeSetParams, make_safe_set
 from isocert.zcbf import (
@@ -124,6 +124,7 @@ class SafetyFilter:
         self.settings = settings
         self.cache = cache if cache is not None else CoveringCache(settings.ellipses)
         self._previous_infeasible = False
+        self.solver_errors: list[str] = []  # messages of solver exceptions (each step braked)
         self.coverings: list[Covering | None] = [None] * len(pairs.radius)
 
     def boxes(self, q: FloatArray, qdot: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -230,12 +231,12 @@ class SafetyFilter:
             return self._brake(int(np.argmin(score)), uJ, lb, ub, False, reason, "skipped", common)
 
         problem = QpProblem(J_task, problem_base[1], s.lam, phi, lower, lb, ub)
-        sol = self.backend.solve(problem)
+        sol = self._solve(problem)
         infeasible = sol.status != "optimal"
         slack, qddot = sol.slack, sol.x
         status: str = sol.status
         if infeasible:
-            relaxed = self.backend.solve(problem, relaxed=True)
+            relaxed = self._solve(problem, relaxed=True)
             self._previous_infeasible = True
             status = f"{sol.status}/relaxed {relaxed.status}"
             if relaxed.status != "optimal":
@@ -259,6 +260,16 @@ class SafetyFilter:
             status=status,
             **common,  # type: ignore[arg-type]
         )
+
+    def _solve(self, problem: QpProblem, *, relaxed: bool = False) -> QpSolution:
+        """The back end's answer; an exception inside a solver becomes a failed solve, which
+        the caller turns into maximum braking: nothing escapes the control loop."""
+        try:
+            return self.backend.solve(problem, relaxed=relaxed)
+        except Exception as exc:  # any solver fault must end in braking
+            n, m = problem.A.shape[1], problem.C.shape[0]
+            self.solver_errors.append(f"{type(exc).__name__}: {exc}")
+            return QpSolution(np.zeros(n), np.zeros(m), "failed", 0)
 
     def _brake(
         self,
@@ -345,7 +356,7 @@ class SafetyFilter:
         problem = QpProblem(
             base[0], base[1], self.settings.lam, np.zeros((0, n)), np.zeros(0), lb, ub
         )
-        sol = self.backend.solve(problem)
+        sol = self._solve(problem)
         qddot = np.clip(sol.x, lb, ub) if sol.status == "optimal" else np.clip(np.zeros(n), lb, ub)
         zeros = np.zeros(0)
         return FilterResult(

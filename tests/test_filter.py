@@ -119,3 +119,29 @@ def test_filter_output_is_finite_for_coincident_points(cell: Cell, cache: Coveri
     result, _ = _step(cell, cache, np.zeros(6), x.copy(), np.zeros((1, 3)))
     assert result.fallback
     assert np.all(np.isfinite(result.qddot))
+
+
+class _BrokenBackend:
+    name = "broken"
+
+    def solve(self, problem: QpProblem, *, relaxed: bool = False):
+        raise RuntimeError("solver crashed")
+
+
+def test_a_crashing_solver_ends_in_braking_not_an_exception(
+    cell: Cell, cache: CoveringCache
+) -> None:
+    safety = make_filter(cell, 15.0, enabled=True, solver="daqp", cache=cache)
+    safety.backend = _BrokenBackend()
+    q = cell.initial_q
+    fid = cell.control_points[0].frame_id
+    qdot = np.array([0.0, -0.3, 0.3, 0.0, 0.0, 0.0])
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    u = np.array([0.0, 0.0, 1.0])
+    human = kin.position[0] - (0.1 + 0.02) * u  # 2 cm surface gap, slow: inside the covering
+    zeros = np.zeros((1, 3))
+    result = safety.step(kin, q, qdot, 0, np.zeros(3), human[None], zeros, zeros)
+    assert result.active[0]
+    assert result.fallback and result.infeasible
+    assert np.all(np.isfinite(result.qddot))
+    assert safety.solver_errors and "solver crashed" in safety.solver_errors[0]
