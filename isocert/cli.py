@@ -553,7 +553,8 @@ def _print_body_regions(rows: Sequence[dict[str, Any]]) -> None:
         "E published [J]",
         "sources",
     ):
-        table.add_column(col, justify="left" if col in ("region", "sources") else "right")
+        wrap = col in ("region", "sources")
+        table.add_column(col, justify="left" if wrap else "right", no_wrap=not wrap)
     for r in rows:
         published = r.get("published_e_max_J")
         table.add_row(
@@ -564,9 +565,28 @@ def _print_body_regions(rows: Sequence[dict[str, Any]]) -> None:
             f"{r['force_transient_N']:g}" if r["transient_permissible"] else "not permissible",
             f"{r['e_max_J']:.3f}",
             "—" if published is None else f"{published:g}",
-            str(r.get("provenance", "")),
+            _provenance(r.get("provenance", {})),
         )
     console.print(table)
+    console.print("sources: ISO/TS 15066:2016; 2+ = seen in two or more independent sources")
+
+
+_SHORT = {
+    "human_mass_kg": "m_h",
+    "stiffness_N_per_m": "k",
+    "force_quasi_static_N": "F",
+    "published_e_max_J": "E",
+}
+
+
+def _provenance(sources: dict[str, str]) -> str:
+    """'m_h, k: A.3 (2+); F: A.2 (1)' from {field: 'ISO/TS 15066:2016 Table A.3 (2+)'}."""
+    grouped: dict[str, list[str]] = {}
+    for field, text in sources.items():
+        grouped.setdefault(text.replace("ISO/TS 15066:2016 Table ", ""), []).append(
+            _SHORT.get(field, field)
+        )
+    return "; ".join(f"{', '.join(names)}: {where}" for where, names in grouped.items())
 
 
 def _print_cell_limits(limits: Sequence[dict[str, Any]], title: str) -> None:
