@@ -402,7 +402,7 @@ def _print_runs(data: dict[str, Any]) -> None:
         "run", "cycle [s]", "min d [m]", "dev max [m]", "contacts", "worst E/E_max",
         "outside S", "outside cov.", "infeasible", "fallback",
     ):  # fmt: skip
-        table.add_column(col, justify="left" if col == "run" else "right")
+        table.add_column(escape(col), justify="left" if col == "run" else "right")
     for r in data["runs"]:
         inv = r["invariance"]
         ratio = max((x["energy_ratio"] for x in r["regions"]), default=0.0)
@@ -554,7 +554,7 @@ def _print_body_regions(rows: Sequence[dict[str, Any]]) -> None:
         "sources",
     ):
         wrap = col in ("region", "sources")
-        table.add_column(col, justify="left" if wrap else "right", no_wrap=not wrap)
+        table.add_column(escape(col), justify="left" if wrap else "right", no_wrap=not wrap)
     for r in rows:
         published = r.get("published_e_max_J")
         table.add_row(
@@ -602,7 +602,7 @@ def _print_cell_limits(limits: Sequence[dict[str, Any]], title: str) -> None:
         "v_PFL [m/s]",
         "E_max [J]",
     ):
-        table.add_column(col, justify="left" if col in ("id", "contact") else "right")
+        table.add_column(escape(col), justify="left" if col in ("id", "contact") else "right")
     for r in limits:
         table.add_row(
             r["id"],
@@ -633,7 +633,7 @@ def _print_coverings(analysis: dict[str, Any]) -> None:
         "coverage",
         "outside pts",
     ):
-        table.add_column(col, justify="left" if col == "pair" else "right")
+        table.add_column(escape(col), justify="left" if col == "pair" else "right")
     for p in pairs:
         c = p["covering"]
         ref = c["reference"]
