@@ -12,6 +12,12 @@ Rules (what decides PASS or FAIL):
   still decide it: such a cell fails on their contact energies.
 - A check that could not be made (no zcbf run, no analysis.json, no results.json) makes the
   verdict INCOMPLETE, never PASS. FAIL wins over INCOMPLETE.
+- Optional, when their files are in the folder: the sampled forward-invariance certificate
+  (certificate.json of ``isocert certify``) FAILS the verdict if any sampled state has no
+  admissible qddot or a covering it used has boundary samples outside S; the stress test
+  (stress.json of ``isocert stress``) FAILS it if any sample's worst contact energy exceeds
+  E_max or any of its runs has a step outside S. Absent, they are "not run": listed, never
+  counted as passed, and they do not change the verdict.
 """
 
 from __future__ import annotations
@@ -28,7 +34,19 @@ Status = Literal["PASS", "FAIL", "INCOMPLETE"]
 Number = float | int | str | bool | None
 
 #: Check families, in report and JUnit order.
-FAMILIES = ("region limits", "covering", "invariance", "contact energy", "sustained contact")
+FAMILIES = (
+    "region limits",
+    "covering",
+    "invariance",
+    "contact energy",
+    "sustained contact",
+    "certificate",
+    "stress",
+)
+#: The families made from results.json's runs.
+RUN_FAMILIES = ("invariance", "contact energy", "sustained contact")
+#: The families of the optional files (certificate.json, stress.json).
+OPTIONAL_FAMILIES = ("certificate", "stress")
 #: Methods that only serve as a comparison.
 BASELINES = ("nominal", "pfl_conservative", "ssm")
 #: Relative tolerance of the recomputed eqs. 1, 3, 5 (the JSON carries full float precision).
@@ -45,8 +63,9 @@ class Check:
         passed: True if the check was made and held (False if it failed or was not made).
         message: a sentence citing the numbers, with units.
         numbers: the numbers behind the message (SI, unit in the key), read-only.
-        decisive: False for the baselines (reported, not deciding the verdict).
-        checked: False if the check could not be made (missing run or file).
+        decisive: False for the baselines (reported, not deciding the verdict) and for an
+            optional check that was not run.
+        checked: False if the check could not be made (missing run or file) or not run.
     """
 
     family: str
@@ -58,9 +77,9 @@ class Check:
     checked: bool = True
 
     @property
-    def outcome(self) -> Literal["pass", "fail", "not checked", "baseline"]:
+    def outcome(self) -> Literal["pass", "fail", "not checked", "not run", "baseline"]:
         if not self.checked:
-            return "not checked"
+            return "not checked" if self.decisive else "not run"
         if not self.decisive:
             return "baseline"
         return "pass" if self.passed else "fail"
@@ -318,7 +337,7 @@ def run_checks(results: Mapping[str, Any] | None) -> list[Check]:
             "No results.json: nothing was simulated, so forward invariance, contact energy "
             "and sustained contacts were not checked (run `isocert simulate`)."
         )
-        return [_missing(f, "runs", msg) for f in FAMILIES[2:]]
+        return [_missing(f, "runs", msg) for f in RUN_FAMILIES]
     unfiltered = results["settings"]["safety"]["filter"] == "none"
     runs = results["runs"]
     out: list[Check] = []
@@ -329,7 +348,7 @@ def run_checks(results: Mapping[str, Any] | None) -> list[Check]:
             "invariance, contact energy and sustained contacts were not checked; add zcbf "
             "to sim.methods."
         )
-        out += [_missing(f, "zcbf", msg) for f in FAMILIES[2:]]
+        out += [_missing(f, "zcbf", msg) for f in RUN_FAMILIES]
     for r in runs:
         zcbf = r["method"] == "zcbf"
         out += _run_checks(r, decisive=zcbf, unfiltered=zcbf and unfiltered)
@@ -337,13 +356,194 @@ def run_checks(results: Mapping[str, Any] | None) -> list[Check]:
 
 
 # ---------------------------------------------------------------------------------------------
+# The forward-invariance certificate (certificate.json) and the stress test (stress.json)
+
+CERTIFY_COMMAND = "isocert certify CELL --out DIR"
+STRESS_COMMAND = "isocert stress CELL --out DIR"
+
+
+def _not_run(family: str, what: str, command: str) -> Check:
+    label = {"certificate": "Forward-invariance certificate", "stress": "Stress test"}[family]
+    msg = (
+        f"{label} not run: no {what} in the folder, so it is not part of this verdict "
+        f"(neither passed nor failed); run `{command}` into the results folder and re-render."
+    )
+    return _check(family, what, False, msg, decisive=False, checked=False)
+
+
+def certificate_checks(certificate: Mapping[str, Any] | None) -> list[Check]:
+    """Per pair and gamma: no sampled state without an admissible qddot (math.md section 8
+    item 3), alone or with every row the filter enforces; and the coverings used lie in S."""
+    if certificate is None:
+        return [_not_run("certificate", "certificate.json", CERTIFY_COMMAND)]
+    out = []
+    for r in certificate["results"]:
+        name = f"{r['pair']}/gamma{float(r['gamma']):g}"
+        n, bad = int(r["states"]), int(r["infeasible"])
+        joint = r["joint"]
+        j_bad, multi = int(joint["infeasible"]), int(joint["multi_row_states"])
+        fallback = int(joint["fallback_states"])
+        head = f"Certificate, {r['pair']} at gamma {float(r['gamma']):g} 1/s"
+        if n == 0:
+            msg = (
+                f"{head}: no state could be drawn near the covering boundary within 0 < d <= "
+                f"max_distance ({r['skipped_draws']} draws skipped), so feasibility was not "
+                "sampled; re-run `isocert certify` with more samples or a larger distance."
+            )
+            out.append(_check("certificate", name, False, msg, {"states": 0}, checked=False))
+            continue
+        margin = float(r["min_margin_per_s"])
+        rows = (
+            f"with every row the filter enforces: {j_bad} of {multi} multi-row states "
+            f"infeasible; {fallback} fallback states"
+        )
+        msg = (
+            f"{head}: {bad} of {n} sampled near-boundary states ({100 * bad / n:.1f} %) have "
+            f"no admissible qddot within the joint bounds (worst margin {margin:+.3g} 1/s; "
+            f"{rows})"
+        )
+        ok = bad == 0 and j_bad == 0
+        msg += "." if ok else "; there the filter's QP is infeasible and h > 0 cannot be kept."
+        numbers = {
+            "gamma_per_s": float(r["gamma"]),
+            "states": n,
+            "infeasible": bad,
+            "fraction_infeasible": bad / n,
+            "min_margin_per_s": margin,
+            "multi_row_states": multi,
+            "joint_infeasible": j_bad,
+            "fallback_states": fallback,
+            "skipped_draws": int(r["skipped_draws"]),
+        }
+        out.append(_check("certificate", name, ok, msg, numbers))
+    cov = certificate["coverings"]
+    n_cov, n_out, low = int(cov["checked"]), int(cov["outside_points"]), cov["min_coverage"]
+    low_txt = f"lowest coverage {100 * float(low):.2f} % of S" if low is not None else "none"
+    msg = (
+        f"Certificate: {_plural(n_cov, 'covering')} used by the sampled states checked: {n_out} "
+        "boundary "
+        f"samples outside S ({low_txt})"
+        + ("." if n_out == 0 else "; an ellipse leaves S, so h > 0 does not imply safety.")
+    )
+    numbers = {"coverings": n_cov, "outside_points": n_out, "min_coverage": low}
+    out.append(_check("certificate", "coverings", n_out == 0, msg, numbers, checked=n_cov > 0))
+    return out
+
+
+def energy_ratio(energy_J: float, e_max_J: float) -> float:
+    """E / E_max; inf for any energy where E_max = 0 (no contact permitted)."""
+    if e_max_J > 0.0:
+        return energy_J / e_max_J
+    return 0.0 if energy_J == 0.0 else math.inf
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def stress_checks(stress: Mapping[str, Any] | None) -> list[Check]:
+    """Over every sample and gamma of stress.json: per region, the worst contact energy is at
+    most E_max; no run has a step outside S. Same test names as ``isocert stress``'s JUnit."""
+    if stress is None:
+        return [_not_run("stress", "stress.json", STRESS_COMMAND)]
+    samples = stress["samples"]
+    runs = [(int(o["index"]), r) for o in samples for r in o["runs"]]
+    if not runs:
+        msg = "Stress test: stress.json has no sample; re-run `isocert stress` with --samples >= 1."
+        return [_check("stress", "samples", False, msg, checked=False)]
+    replay = {int(w["index"]): str(w["file"]) for w in stress["worst"]}
+    out = []
+    regions = list(dict.fromkeys(g["id"] for _, r in runs for g in r["regions"]))
+    for rid in regions:
+        rows = [(i, r, g) for i, r in runs for g in r["regions"] if g["id"] == rid]
+        over = [x for x in rows if float(x[2]["worst_energy_J"]) > float(x[2]["e_max_J"])]
+        i, r, g = max(
+            rows,
+            key=lambda x: (
+                energy_ratio(float(x[2]["worst_energy_J"]), float(x[2]["e_max_J"])),
+                float(x[2]["worst_energy_J"]),
+                -x[0],
+            ),
+        )
+        e, e_max = float(g["worst_energy_J"]), float(g["e_max_J"])
+        ratio = energy_ratio(e, e_max)
+        ok = not over
+        where = f"sample {i} at gamma {float(r['gamma']):g} 1/s"
+        if i in replay and e > 0.0:
+            where += f", replay `isocert simulate {replay[i]}`"
+        msg = (
+            f"Stress test, {rid} over {_plural(len(samples), 'sample')} ({len(rows)} runs): worst "
+            "contact "
+            f"energy {_g(e)} J {'<=' if ok else '>'} E_max {_g(e_max)} J ({ratio:.2f} E_max, "
+            f"{where}); {len(over)} of {len(rows)} runs over E_max."
+        )
+        numbers = {
+            "worst_energy_J": e,
+            "e_max_J": e_max,
+            "energy_ratio": _finite(ratio),
+            "worst_sample": i,
+            "gamma_per_s": float(r["gamma"]),
+            "runs": len(rows),
+            "runs_over_e_max": len(over),
+        }
+        out.append(_check("stress", f"{rid}: worst contact energy <= E_max", ok, msg, numbers))
+    outside = [(i, r) for i, r in runs if int(r["steps_outside_safe_set"]) > 0]
+    steps = sum(int(r["steps_outside_safe_set"]) for _, r in outside)
+    margins = [
+        float(r["worst_safe_set_margin_m_s"])
+        for _, r in runs
+        if r["worst_safe_set_margin_m_s"] is not None
+    ]
+    worst_margin = min(margins) if margins else None
+    totals = {k: sum(int(r[k]) for _, r in runs) for k in ("infeasible_steps", "fallback_steps")}
+    sustained = sum(int(r["sustained_contacts"]) for _, r in runs)
+    ctrl = (
+        f"controller: {totals['infeasible_steps']} infeasible and {totals['fallback_steps']} "
+        f"fallback steps in all; {sustained} sustained contacts"
+    )
+    m_txt = f"worst margin {worst_margin:+.3g} m/s" if worst_margin is not None else "never active"
+    if outside:
+        i, r = max(outside, key=lambda x: (int(x[1]["steps_outside_safe_set"]), -x[0]))
+        most = f"most in sample {i} at gamma {float(r['gamma']):g} 1/s"
+        if i in replay:
+            most += f", replay `isocert simulate {replay[i]}`"
+        msg = (
+            f"Stress test: {len(outside)} of {len(runs)} runs have active steps outside S "
+            f"({steps} steps, "
+            f"{most}; {m_txt}; {ctrl})."
+        )
+    else:
+        msg = f"Stress test: 0 of {len(runs)} runs have an active step outside S ({m_txt}; {ctrl})."
+    numbers = {
+        "runs": len(runs),
+        "runs_outside_safe_set": len(outside),
+        "steps_outside_safe_set": steps,
+        "worst_safe_set_margin_m_s": worst_margin,
+        "infeasible_steps": totals["infeasible_steps"],
+        "fallback_steps": totals["fallback_steps"],
+        "sustained_contacts": sustained,
+    }
+    name = "forward invariance: no step outside S"
+    out.append(_check("stress", name, not outside, msg, numbers))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
 # The verdict
 
 
-def decide(results: Mapping[str, Any] | None, analysis: Mapping[str, Any] | None = None) -> Verdict:
-    """The verdict from the loaded results.json and analysis.json (either may be None)."""
+def decide(
+    results: Mapping[str, Any] | None,
+    analysis: Mapping[str, Any] | None = None,
+    *,
+    certificate: Mapping[str, Any] | None = None,
+    stress: Mapping[str, Any] | None = None,
+) -> Verdict:
+    """The verdict from the loaded results.json, analysis.json and the optional
+    certificate.json and stress.json (any may be None)."""
     limits = (results or {}).get("limits") or (analysis or {}).get("limits")
     checks = limit_checks(limits) + covering_checks(analysis) + run_checks(results)
+    checks += certificate_checks(certificate) + stress_checks(stress)
     order = {f: i for i, f in enumerate(FAMILIES)}
     checks.sort(key=lambda c: order[c.family])  # stable: keeps run order inside a family
     return verdict_of(checks, unfiltered=_unfiltered(results))
@@ -379,6 +579,7 @@ def verdict_of(checks: Iterable[Check], *, unfiltered: bool = False) -> Verdict:
     else:
         status = "PASS"
         reasons += _pass_reasons(decisive)
+    reasons += [c.message for c in checks if c.outcome == "not run"]
     return Verdict(status == "PASS", status, tuple(reasons), checks)
 
 
@@ -400,6 +601,8 @@ def _pass_reasons(checks: Sequence[Check]) -> list[str]:
         out.append(
             f"{which} inside S (0 boundary samples outside; lowest coverage {100 * low:.2f} %)."
         )
+    for family in OPTIONAL_FAMILIES:
+        out += [c.message for c in fam[family]]
     if fam["region limits"]:
         n = len(fam["region limits"])
         which = (

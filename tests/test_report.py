@@ -1,7 +1,8 @@
 """The compliance report: HTML, PDF, JUnit, the results schema, and the verdict rules.
 
 One short simulation of the paper's cell (1.5 s, gamma 15) makes a results folder at test
-time; the report tests read only that folder. The verdict tests use hand-made dicts.
+time; the report tests read only that folder. A copy of it gets a small certificate and a
+small stress test (certificate.json, stress.json). The verdict tests use hand-made dicts.
 """
 
 from __future__ import annotations
@@ -33,9 +34,20 @@ from isocert.report.render import (
     render_report,
     results_schema,
 )
-from isocert.verdict import FAMILIES, Verdict, decide
+from isocert.verdict import FAMILIES, OPTIONAL_FAMILIES, Verdict, decide, verdict_of
 
-SECTIONS = ("verdict", "cell", "regions", "safe-set", "runs", "run-figures", "assumptions")
+SECTIONS = (
+    "verdict",
+    "cell",
+    "regions",
+    "safe-set",
+    "runs",
+    "run-figures",
+    "certificate",
+    "stress",
+    "assumptions",
+    "checks",
+)
 A4_PT = (595.28, 841.89)
 
 
@@ -564,3 +576,245 @@ def test_verdict_json_round_trips(tmp_path: Path) -> None:
     before = copy.deepcopy(r)
     decide(r, _analysis())
     assert r == before
+
+
+# ---------------------------------------------------------------------------------------------
+# The forward-invariance certificate and the stress test in the report
+
+
+@pytest.fixture(scope="module")
+def extras(tmp_path_factory: pytest.TempPathFactory, folder: Path, cells_dir: Path) -> Path:
+    """The results folder with certificate.json and stress.json (+ stress's junit.xml)."""
+    from isocert.build import load_cell
+    from isocert.certify import certify
+    from isocert.stress import stress, write_stress
+
+    out = tmp_path_factory.mktemp("extras")
+    shutil.copytree(folder, out, dirs_exist_ok=True)
+    cell = load_cell(cells_dir / "ur5_paper.yaml")
+    cert = certify(cell, configurations=4, samples=20)
+    (out / "certificate.json").write_text(json.dumps(cert.to_json(), allow_nan=False))
+    write_stress(stress(cell, samples=2, workers=1, duration_s=1.0), out)
+    shutil.copy(out / "junit.xml", out / "stress_junit.xml")  # before the report replaces it
+    return out
+
+
+@pytest.fixture(scope="module")
+def extras_report(extras: Path) -> ReportFiles:
+    return render_report(extras, pdf=True)
+
+
+def _section(html: str, sid: str) -> str:
+    start = html.index(f'<section id="{sid}">')
+    return html[start : html.index("</section>", start)]
+
+
+def test_certificate_section_shows_settings_fractions_worst_cases_and_coverings(
+    extras: Path, extras_report: ReportFiles
+) -> None:
+    cert = json.loads((extras / "certificate.json").read_text())
+    html = extras_report.html.read_text(encoding="utf-8")
+    parsed = _parse(html)
+    positions = [parsed.ids.index(s) for s in SECTIONS]
+    assert positions == sorted(positions), parsed.ids
+    sec = _section(html, "certificate")
+    assert "Not run" not in sec and "section 8 item 3" in sec
+    settings = cert["settings"]
+    assert f"--samples {settings['samples_per_configuration_and_pair']}" in sec
+    assert f"--seed {settings['seed']}" in sec
+    for r in cert["results"]:
+        assert f"{100 * r['infeasible'] / r['states']:.1f}\u00a0%" in sec
+        assert num(r["min_margin_per_s"], "1/s") in sec
+        for edge in r["by_nearest_edge"].values():
+            assert f"{edge['infeasible']} of {edge['states']}" in sec
+        for w in r["worst"]:
+            for v in (num(w["d_m"], "m"), num(w["v_rel_m_s"], "m/s"), num(w["t_s"], "s")):
+                assert v in sec
+    cov = cert["coverings"]
+    assert f"<td>{cov['checked']}</td>" in sec
+    assert f"{100 * cov['min_coverage']:.3f}\u00a0%" in sec
+
+
+def test_certificate_failure_decides_the_verdict_with_its_numbers(
+    extras: Path, extras_report: ReportFiles
+) -> None:
+    cert = json.loads((extras / "certificate.json").read_text())
+    # The bundled cell's known finding: some near-boundary states have no admissible qddot.
+    assert cert["infeasible"] > 0 and not cert["passed"]
+    v = extras_report.verdict
+    assert v.status == "FAIL"
+    failed = [c for c in v.checks if c.outcome == "fail"]
+    assert failed and all(c.family == "certificate" for c in failed), [c.name for c in failed]
+    for r in (r for r in cert["results"] if r["infeasible"]):
+        phrase = (
+            f"{r['infeasible']} of {r['states']} sampled near-boundary states "
+            f"({100 * r['infeasible'] / r['states']:.1f} %) have no admissible qddot"
+        )
+        assert phrase in _reasons(v)
+
+
+def test_stress_section_has_the_histogram_the_distribution_and_the_worst_cases(
+    extras: Path, extras_report: ReportFiles
+) -> None:
+    from isocert.report.figures_runs import png_bytes
+    from isocert.report.figures_stress import figure_stress_histogram, stress_ratios
+
+    data = json.loads((extras / "stress.json").read_text())
+    sec = _section(extras_report.html.read_text(encoding="utf-8"), "stress")
+    assert "Not run" not in sec
+    images = [a.get("src") or "" for t, a in _parse(sec).tags if t == "img"]
+    assert len(images) == 1
+    png = base64.b64decode(images[0].partition(",")[2])
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert png == png_bytes(figure_stress_histogram(stress_ratios(data)))  # deterministic
+    for d in stress_ratios(data):
+        assert f"{float(d.ratio.max()):.3f}\u00a0E_max" in sec
+        assert num(float(d.energy_J.max()), "J") in sec
+    for w in data["worst"]:
+        assert f"isocert simulate {w['file']}" in sec and (extras / w["file"]).is_file()
+    assert f"--samples {len(data['samples'])} --seed {data['settings']['seed']}" in sec
+    assert "not on the executor or the number of workers" in sec
+
+
+def test_report_junit_keeps_the_stress_suite_and_adds_the_certificate(
+    extras: Path, extras_report: ReportFiles
+) -> None:
+    root = ET.parse(extras_report.junit).getroot()
+    suites = {s.get("name"): s for s in root.findall("testsuite")}
+    assert {"certificate", "stress"} <= set(suites)
+    own = ET.parse(extras / "stress_junit.xml").getroot().find("testsuite")
+    assert own is not None
+
+    def cases(suite: ET.Element) -> dict[str, bool]:
+        return {str(c.get("name")): c.find("failure") is not None for c in suite.iter("testcase")}
+
+    # Every test of `isocert stress`'s junit.xml is in the report's, with the same outcome.
+    assert cases(own).items() <= cases(suites["stress"]).items()
+    failed = [n for n, bad in cases(suites["certificate"]).items() if bad]
+    assert failed and int(suites["certificate"].get("failures", "0")) == len(failed)
+
+
+def test_pdf_has_the_two_new_sections(extras_report: ReportFiles) -> None:
+    assert extras_report.pdf is not None
+    text = "\n".join(p.extract_text() for p in PdfReader(extras_report.pdf).pages)
+    assert "7 Forward-invariance certificate" in text and "8 Stress test" in text
+
+
+def test_a_folder_without_them_says_not_run_and_keeps_its_verdict(report: ReportFiles) -> None:
+    html = report.html.read_text(encoding="utf-8")
+    cert, stress = _section(html, "certificate"), _section(html, "stress")
+    assert "Not run: certificate.json is not in this folder" in cert
+    assert "isocert certify" in cert and "--out DIR" in cert
+    assert "Not run: stress.json is not in this folder" in stress and "isocert stress" in stress
+    optional = [c for c in report.verdict.checks if c.family in OPTIONAL_FAMILIES]
+    assert [c.outcome for c in optional] == ["not run", "not run"]
+    assert not any(c.passed or c.decisive for c in optional)
+    root = ET.parse(report.junit).getroot()
+    for name in OPTIONAL_FAMILIES:
+        (suite,) = [s for s in root.findall("testsuite") if s.get("name") == name]
+        assert suite.get("skipped") == "1" and suite.get("failures") == "0"
+        assert suite.get("errors") == "0"
+
+
+def test_optional_files_must_be_of_the_folders_cell(tmp_path: Path, extras: Path) -> None:
+    for f in ("results.json", "analysis.json"):
+        shutil.copy(extras / f, tmp_path)
+    cert = json.loads((extras / "certificate.json").read_text())
+    cert["cell"] = "another-cell"
+    (tmp_path / "certificate.json").write_text(json.dumps(cert))
+    with pytest.raises(ReportError, match="made for cell 'another-cell'"):
+        render_report(tmp_path, pdf=False)
+    del cert["coverings"]
+    (tmp_path / "certificate.json").write_text(json.dumps(cert))
+    with pytest.raises(ReportError, match="'coverings' is a required property"):
+        render_report(tmp_path, pdf=False)
+
+
+# Verdict rules of the two families, on hand-made dicts
+
+
+def _certificate(infeasible: int = 0, joint: int = 0, outside: int = 0) -> dict[str, Any]:
+    result = {
+        "pair": "tool0:arm",
+        "gamma": 15.0,
+        "states": 200,
+        "skipped_draws": 0,
+        "infeasible": infeasible,
+        "fraction_infeasible": infeasible / 200,
+        "min_margin_per_s": -12.5 if infeasible else 3.0,
+        "joint": {"multi_row_states": 10, "infeasible": joint, "fallback_states": 2},
+        "worst": [],
+    }
+    return {
+        "cell": "c",
+        "path": "c.yaml",
+        "results": [result],
+        "coverings": {"checked": 3, "outside_points": outside, "min_coverage": 0.9997},
+    }
+
+
+def _stress(energies: list[float], outside: int = 0, e_max: float = 0.045) -> dict[str, Any]:
+    def run(energy: float) -> dict[str, Any]:
+        return {
+            "gamma": 15.0,
+            "regions": [{"id": "arm", "worst_energy_J": energy, "e_max_J": e_max, "contacts": 1}],
+            "steps_outside_safe_set": outside,
+            "worst_safe_set_margin_m_s": -0.02 if outside else 0.05,
+            "infeasible_steps": 1,
+            "fallback_steps": 2,
+            "sustained_contacts": 0,
+        }
+
+    samples = [
+        {"index": i, "kind": "random_reaching", "runs": [run(e)]} for i, e in enumerate(energies)
+    ]
+    return {"cell": "c", "samples": samples, "worst": [{"index": 1, "file": "worst/1.yaml"}]}
+
+
+def test_a_clean_certificate_and_stress_test_pass_and_are_cited() -> None:
+    v = decide(_results(), _analysis(), certificate=_certificate(), stress=_stress([0.01, 0.02]))
+    assert v.status == "PASS"
+    assert "0 of 200 sampled near-boundary states (0.0 %)" in _reasons(v)
+    assert "worst contact energy 0.02 J <= E_max 0.045 J (0.44 E_max, sample 1" in _reasons(v)
+    assert "not run" not in _reasons(v)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "phrase"),
+    [
+        ({"certificate": _certificate(infeasible=7)}, "7 of 200 sampled near-boundary states"),
+        ({"certificate": _certificate(joint=2)}, "2 of 10 multi-row states infeasible"),
+        ({"certificate": _certificate(outside=5)}, "5 boundary samples outside S"),
+        (
+            {"stress": _stress([0.01, 0.05])},
+            "0.05 J > E_max 0.045 J (1.11 E_max, sample 1 at gamma 15 1/s, replay "
+            "`isocert simulate worst/1.yaml`); 1 of 2 runs over E_max",
+        ),
+        ({"stress": _stress([0.01], outside=4)}, "1 of 1 runs have active steps outside S (4"),
+    ],
+)
+def test_certificate_and_stress_failures_fail_the_verdict(
+    kwargs: dict[str, Any], phrase: str
+) -> None:
+    v = decide(_results(), _analysis(), **kwargs)
+    assert v.status == "FAIL" and phrase in _reasons(v)
+    assert {c.family for c in v.checks if c.outcome == "fail"} <= set(OPTIONAL_FAMILIES)
+
+
+def test_contact_where_e_max_is_zero_fails_without_nan(tmp_path: Path) -> None:
+    v = decide(_results(), _analysis(), stress=_stress([0.001], e_max=0.0))
+    assert v.status == "FAIL" and "inf E_max" in _reasons(v)
+    (energy,) = [c for c in v.checks if c.family == "stress" and "energy" in c.name]
+    assert energy.numbers["energy_ratio"] is None
+    render.write_verdict_json(v, tmp_path / "v.json")  # allow_nan=False: must not raise
+
+
+def test_absent_certificate_and_stress_do_not_change_the_verdict() -> None:
+    for results, analysis in ((_results(), _analysis()), (_results(zcbf_energy=0.06), None)):
+        v = decide(results, analysis)
+        core = [c for c in v.checks if c.family not in OPTIONAL_FAMILIES]
+        assert v.status == verdict_of(core).status
+        assert [c.outcome for c in v.checks if c.family in OPTIONAL_FAMILIES] == ["not run"] * 2
+    v = decide(_results(), _analysis())
+    assert v.status == "PASS" and "certificate not run" in _reasons(v)
+    assert "Stress test not run" in _reasons(v)

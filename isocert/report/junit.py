@@ -4,7 +4,12 @@
   text lists its numbers;
 - a check that could not be made is an ``<error type="NotChecked">``;
 - a baseline check (nominal, pfl_conservative, ssm) is ``<skipped>``: it is reported for
-  comparison and does not decide the verdict, its outcome is in the message.
+  comparison and does not decide the verdict, its outcome is in the message;
+- an optional check whose file is absent (certificate.json, stress.json: "not run") is
+  ``<skipped>`` too, with the command that makes the file: not checked is not failed.
+
+The "stress" suite uses the test names of ``isocert stress``'s own junit.xml, so a folder
+where both were written keeps the stress results when the report replaces that file.
 
 No timestamps or host names are written, so the same verdict gives the same bytes.
 """
@@ -37,7 +42,7 @@ def junit_xml(verdict: Verdict) -> bytes:
             "tests": len(checks),
             "failures": sum(c.outcome == "fail" for c in checks),
             "errors": sum(c.outcome == "not checked" for c in checks),
-            "skipped": sum(c.outcome == "baseline" for c in checks),
+            "skipped": sum(c.outcome in ("baseline", "not run") for c in checks),
         }
         attrs = {"name": family} | {k: str(v) for k, v in counts.items()} | {"time": "0"}
         suite = ET.SubElement(root, "testsuite", attrs)
@@ -60,6 +65,10 @@ def junit_xml(verdict: Verdict) -> bytes:
                     "skipped",
                     message=f"baseline for comparison, does not decide the verdict ({held}): "
                     f"{c.message}",
+                )
+            elif c.outcome == "not run":
+                ET.SubElement(
+                    case, "skipped", message=f"not run, does not decide the verdict: {c.message}"
                 )
             if c.numbers:
                 ET.SubElement(case, "system-out").text = f"{c.message}\n{_numbers_text(c)}"

@@ -1,8 +1,11 @@
 """The compliance report of a results folder: report.html, report.pdf, junit.xml.
 
 Everything is read from the FILES of the folder (results.json, analysis.json, the safe-set
-figures, ``<run>/timeseries.csv``), so ``isocert report DIR`` re-renders any folder. A folder
-from ``isocert analyze`` (analysis.json only) gives a report on limits and coverings.
+figures, ``<run>/timeseries.csv``, and when present certificate.json of ``isocert certify``
+and stress.json of ``isocert stress``), so ``isocert report DIR`` re-renders any folder. A
+folder from ``isocert analyze`` (analysis.json only) gives a report on limits and coverings.
+junit.xml carries every check family, the certificate and the stress test included: it
+replaces the junit.xml ``isocert stress`` wrote into the same folder without losing it.
 
 report.html is one self-contained file: CSS inline, figures as PNG data URIs, no URL.
 report.pdf is the same HTML through WeasyPrint (print CSS, A4). Every file is written to a
@@ -37,8 +40,22 @@ from isocert.report.figures_runs import (
     png_bytes,
     series_from_table,
 )
+from isocert.report.figures_stress import (
+    RegionGamma,
+    figure_stress_histogram,
+    quantile,
+    stress_ratios,
+)
 from isocert.report.junit import write_junit
-from isocert.verdict import BASELINES, FAMILIES, Verdict, decide
+from isocert.verdict import (
+    BASELINES,
+    CERTIFY_COMMAND,
+    FAMILIES,
+    STRESS_COMMAND,
+    Verdict,
+    decide,
+    energy_ratio,
+)
 
 HERE = Path(__file__).resolve().parent
 SCHEMA_PATH = HERE / "results.schema.json"
@@ -79,6 +96,120 @@ ANALYSIS_SCHEMA: dict[str, Any] = {
 }
 
 
+_NUMBER = {"type": "number"}
+_COUNT = {"type": "integer", "minimum": 0}
+#: The keys of certificate.json (``isocert.certify.Certificate.to_json``) the report reads.
+CERTIFICATE_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["cell", "path", "settings", "configurations", "states", "results", "coverings"],
+    "properties": {
+        "settings": {
+            "type": "object",
+            "required": ["samples_per_configuration_and_pair", "seed", "gammas"],
+        },
+        "configurations": {"type": "object", "required": ["source", "count", "t_s"]},
+        "states": _COUNT,
+        "results": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": [
+                    "pair",
+                    "gamma",
+                    "states",
+                    "skipped_draws",
+                    "infeasible",
+                    "min_margin_per_s",
+                    "joint",
+                    "worst",
+                ],
+                "properties": {
+                    "states": _COUNT,
+                    "infeasible": _COUNT,
+                    "gamma": _NUMBER,
+                    "min_margin_per_s": _NUMBER,
+                    "joint": {
+                        "type": "object",
+                        "required": ["multi_row_states", "infeasible", "fallback_states"],
+                    },
+                    "worst": {
+                        "type": "array",
+                        "items": {
+                            "type": "object",
+                            "required": [
+                                "margin_per_s",
+                                "achievable_per_s",
+                                "required_per_s",
+                                "t_s",
+                                "q",
+                                "d_m",
+                                "v_rel_m_s",
+                                "h",
+                                "nearest_edge",
+                            ],
+                        },
+                    },
+                },
+            },
+        },
+        "coverings": {
+            "type": "object",
+            "required": ["checked", "outside_points", "min_coverage", "checks"],
+        },
+    },
+}
+_STRESS_RUN = {
+    "type": "object",
+    "required": [
+        "gamma",
+        "regions",
+        "steps_outside_safe_set",
+        "worst_safe_set_margin_m_s",
+        "infeasible_steps",
+        "fallback_steps",
+        "outside_covering_steps",
+        "contacts",
+        "sustained_contacts",
+        "cycle_time_s",
+    ],
+    "properties": {
+        "regions": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["id", "worst_energy_J", "e_max_J", "contacts"],
+                "properties": {"worst_energy_J": _NUMBER, "e_max_J": _NUMBER},
+            },
+        }
+    },
+}
+#: The keys of stress.json (``isocert.stress.StressResult.to_json``) the report reads.
+STRESS_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["stress_version", "cell", "path", "settings", "aggregate", "worst", "samples"],
+    "properties": {
+        "stress_version": {"const": 1},
+        "settings": {
+            "type": "object",
+            "required": ["samples", "seed", "gammas", "duration_s", "plant", "solver"],
+        },
+        "aggregate": {"type": "object", "required": ["kinds"]},
+        "worst": {
+            "type": "array",
+            "items": {"type": "object", "required": ["index", "file", "kind", "runs"]},
+        },
+        "samples": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["index", "kind", "runs"],
+                "properties": {"runs": {"type": "array", "items": _STRESS_RUN}},
+            },
+        },
+    },
+}
+
+
 #: A table cell: one unbreakable "number unit" text, or several, breakable between them.
 Cell = str | tuple[str, ...]
 
@@ -101,11 +232,14 @@ class ReportFiles:
 
 @dataclass(frozen=True)
 class FolderData:
-    """The JSON files of a results folder; either may be None, not both."""
+    """The JSON files of a results folder; results and analysis may not both be None, the
+    optional certificate (certificate.json) and stress test (stress.json) may."""
 
     folder: Path
     results: Mapping[str, Any] | None
     analysis: Mapping[str, Any] | None
+    certificate: Mapping[str, Any] | None = None
+    stress: Mapping[str, Any] | None = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -176,11 +310,46 @@ def load_analysis(folder: Path) -> dict[str, Any] | None:
     return out
 
 
-def load_folder(folder: Path) -> FolderData:
-    """results.json and analysis.json of ``folder`` (at least one must exist).
+def load_optional(folder: Path, name: str) -> dict[str, Any] | None:
+    """certificate.json or stress.json of ``folder`` (None if absent), checked for the keys
+    the report reads.
 
     Raises:
-        ReportError: neither file exists, or one is malformed.
+        ReportError: the file exists but is not JSON or lacks a key the report needs.
+    """
+    schema, command = {
+        "certificate.json": (CERTIFICATE_SCHEMA, "isocert certify"),
+        "stress.json": (STRESS_SCHEMA, "isocert stress"),
+    }[name]
+    path = folder / name
+    if not path.is_file():
+        return None
+    data = _read_json(path)
+    _validate(data, schema, path, f"re-run `{command}` with this isocert")
+    out: dict[str, Any] = data
+    return out
+
+
+def _same_cell(data: FolderData) -> None:
+    """The optional files must be of the folder's cell: else they would judge another one."""
+    main = data.results if data.results is not None else data.analysis
+    name = (main or {})["cell"]["name"]
+    for file, extra in (("certificate.json", data.certificate), ("stress.json", data.stress)):
+        if extra is not None and extra["cell"] != name:
+            raise ReportError(
+                f"{data.folder / file}: made for cell {extra['cell']!r} ({extra['path']}), but "
+                f"this folder's results are of cell {name!r}; re-run it for this cell into "
+                "the folder, or move it elsewhere"
+            )
+
+
+def load_folder(folder: Path) -> FolderData:
+    """results.json and analysis.json of ``folder`` (at least one must exist), and the
+    optional certificate.json and stress.json.
+
+    Raises:
+        ReportError: neither results.json nor analysis.json exists, a file is malformed, or
+            an optional file is of another cell.
     """
     if not folder.is_dir():
         raise ReportError(f"{folder}: not a folder; pass the --out folder of isocert simulate")
@@ -192,13 +361,21 @@ def load_folder(folder: Path) -> FolderData:
             f"`isocert simulate CELL --out {folder}` (or `isocert analyze`) first"
         )
     results = load_results(folder) if has_results else None
-    return FolderData(folder, results, analysis)
+    certificate = load_optional(folder, "certificate.json")
+    stress = load_optional(folder, "stress.json")
+    data = FolderData(folder, results, analysis, certificate, stress)
+    _same_cell(data)
+    return data
+
+
+def verdict_of_folder(data: FolderData) -> Verdict:
+    """The verdict of loaded folder data, the optional files included."""
+    return decide(data.results, data.analysis, certificate=data.certificate, stress=data.stress)
 
 
 def folder_verdict(folder: Path) -> Verdict:
     """The verdict of a results folder (the CLI's exit code: ``verdict.exit_code``)."""
-    data = load_folder(folder)
-    return decide(data.results, data.analysis)
+    return verdict_of_folder(load_folder(folder))
 
 
 def load_timeseries(folder: Path, run: str, pairs: Sequence[str]) -> RunSeries | None:
@@ -583,6 +760,381 @@ def _fig(fig: Any, caption: str) -> dict[str, str]:
     return {"uri": _data_uri(png_bytes(fig)), "caption": caption}
 
 
+# ---------------------------------------------------------------------------------------------
+# The forward-invariance certificate (certificate.json)
+
+EDGE_LABELS = {
+    "contact": "contact wall d = 0",
+    "braking": "braking curve v = −B(d)",
+    "v_up": "upper bound v = v_up",
+    "d_max": "far edge d = d_max",
+}
+
+
+def _cell_path(data: FolderData) -> str:
+    main = data.results if data.results is not None else data.analysis
+    return str((main or {})["cell"]["path"])
+
+
+def _angles(values: Sequence[float], unit: str) -> tuple[str, ...]:
+    """A joint vector as breakable parts, three decimals (no '-0.000')."""
+    parts = [f"{round(float(x), 3) + 0.0:.3f}" for x in values]
+    return tuple([f"({parts[0]},"] + [f"{p}," for p in parts[1:-1]] + [f"{parts[-1]})\u00a0{unit}"])
+
+
+def _certificate(data: FolderData) -> dict[str, Any]:
+    """The certificate section: settings, results per pair and gamma, worst cases, coverings."""
+    command = CERTIFY_COMMAND.replace("CELL", _cell_path(data))
+    c = data.certificate
+    if c is None:
+        return {"run": False, "command": command}
+    s, conf = c["settings"], c["configurations"]
+    t = conf["t_s"]
+    span = f", t = {num(min(t), 's')} to {num(max(t), 's')}" if t else ""
+    accel = float(s.get("human_acceleration_m_s2", 0.0))
+    repro = (
+        f"isocert certify {c['path']} --out DIR --configurations {conf['count']} "
+        f"--samples {s['samples_per_configuration_and_pair']} --seed {s['seed']}"
+        + (f" --human-acceleration {accel:g}" if accel else "")
+    )
+    settings: list[tuple[str, str]] = [
+        ("Robot states (q, q̇)", f"{conf['count']} from the {conf['source']}{span}"),
+        (
+            "Human states",
+            f"{s['samples_per_configuration_and_pair']} per configuration and pair "
+            f"({c['states']} in all)",
+        ),
+        ("ZCBF gains γ", ", ".join(num(g) for g in s["gammas"]) + "\u00a01/s"),
+        ("Seed", str(s["seed"])),
+    ]
+    optional = (
+        ("ellipse_scales", "Shrink factor toward the ellipse centre", None),
+        ("tangential_speed_max_m_s", "Tangential relative speed up to", "m/s"),
+        ("max_distance_m", "States drawn within d ≤", "m"),
+        ("human_acceleration_m_s2", "Human acceleration along u_s", "m/s²"),
+        ("boundary_samples_per_ellipse", "Boundary samples per ellipse", None),
+        ("coverage_columns", "Coverage grid columns", None),
+    )
+    for key, label, unit in optional:
+        if key in s:
+            v = s[key]
+            text = " to ".join(num(x) for x in v) if isinstance(v, list) else num(v, unit or "")
+            settings.append((label, text))
+    settings.append(("Command", repro))
+    results, edges, worst = [], [], []
+    edge_names: list[str] = []
+    for r in c["results"]:
+        n, bad = int(r["states"]), int(r["infeasible"])
+        joint = r["joint"]
+        gamma = num(r["gamma"], "1/s")
+        results.append(
+            {
+                "bad": bad > 0 or int(joint["infeasible"]) > 0,
+                "cells": [
+                    r["pair"],
+                    gamma,
+                    str(n),
+                    str(bad),
+                    f"{100 * bad / n:.1f}\u00a0%" if n else "—",
+                    num(r["min_margin_per_s"], "1/s") if n else "—",
+                    f"{joint['infeasible']} of {joint['multi_row_states']}",
+                    str(joint["fallback_states"]),
+                    str(r["skipped_draws"]),
+                ],
+            }
+        )
+        by_edge = r.get("by_nearest_edge") or {}
+        edge_names = edge_names or list(by_edge)
+        if by_edge:
+            row: list[Cell] = [r["pair"], gamma]
+            for e in edge_names:
+                k, m = int(by_edge[e]["infeasible"]), int(by_edge[e]["states"])
+                row.append((f"{k} of {m}", f"({100 * k / m:.0f}\u00a0%)") if m else "0 of 0")
+            edges.append(row)
+        for w in r["worst"]:
+            worst.append(
+                {
+                    "bad": float(w["margin_per_s"]) < 0.0,
+                    "pair": r["pair"],
+                    "gamma": gamma,
+                    "cells": [
+                        num(w["margin_per_s"], "1/s"),
+                        (
+                            num(w["achievable_per_s"], "1/s"),
+                            f"vs {num(w['required_per_s'], '1/s')}",
+                        ),
+                        (f"d = {num(w['d_m'], 'm')},", f"v_rel = {num(w['v_rel_m_s'], 'm/s')}"),
+                        num(w["h"]),
+                        EDGE_LABELS.get(w["nearest_edge"], w["nearest_edge"]),
+                        num(w["t_s"], "s"),
+                        _angles(w["q"], "rad"),
+                        (
+                            f"v_max = {num(w.get('v_max_m_s'), 'm/s')},",
+                            f"a_max = {num(w.get('a_max_m_s2'), 'm/s²')}",
+                        ),
+                    ],
+                }
+            )
+    cov = c["coverings"]
+    leaving = [
+        (
+            str(ch.get("key")),
+            str(ch.get("uses")),
+            str(ch.get("outside_points_normalised")),
+            str(ch.get("outside_points_si")),
+        )
+        for ch in cov["checks"]
+        if int(ch.get("outside_points_normalised", 0)) or int(ch.get("outside_points_si", 0))
+    ]
+    low = cov["min_coverage"]
+    return {
+        "run": True,
+        "command": command,
+        "settings": settings,
+        "results": results,
+        "edge_headers": [EDGE_LABELS.get(e, e) for e in edge_names],
+        "edges": edges,
+        "worst": worst,
+        "coverings": [
+            ("Coverings checked", str(cov["checked"])),
+            ("Boundary samples outside S", str(cov["outside_points"])),
+            ("Lowest coverage of S", f"{100 * float(low):.3f}\u00a0%" if low is not None else "—"),
+        ],
+        "leaving": leaving[:20],
+        "leaving_more": max(len(leaving) - 20, 0),
+        "states": int(c["states"]),
+        "infeasible": sum(int(r["infeasible"]) for r in c["results"]),
+        "evaluations": sum(int(r["states"]) for r in c["results"]),
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# The stress test (stress.json)
+
+
+def _ratio_text(x: float) -> str:
+    return "E > 0 at E_max = 0" if not math.isfinite(x) else f"{x:.3f}\u00a0E_max"
+
+
+def _range(v: Sequence[float], unit: str) -> str:
+    return f"{num(v[0])} to {num(v[1], unit)}"
+
+
+def _stress_settings(st: Mapping[str, Any]) -> list[tuple[str, str]]:
+    s, agg = st["settings"], st["aggregate"]
+    kinds = ", ".join(f"{k} {n}" for k, n in agg["kinds"].items())
+    plant = (
+        "kinematic loop (point-sphere model, commanded accelerations executed exactly)"
+        if s["plant"] == "kinematic"
+        else f"{s['plant']} (the cell's sim.mode)"
+    )
+    takes = s.get("takes") or []
+    rows = [
+        ("Samples", f"{len(st['samples'])} randomised human motions ({kinds})"),
+        ("Seed", f"{s['seed']} (one child seed per sample index: the same seed, the same draws)"),
+        ("ZCBF gains γ", ", ".join(num(g) for g in s["gammas"]) + "\u00a01/s, every sample"),
+        ("Horizon of every run", num(s["duration_s"], "s")),
+        ("Plant and QP solver", f"{plant}; {s['solver']}"),
+    ]
+    if "reaching_speed_m_s" in s:
+        rows.append(
+            (
+                "Random reaching",
+                f"speed {_range(s['reaching_speed_m_s'], 'm/s')}, in the task path's bounding "
+                f"box + {num(s.get('reaching_margin_m'), 'm')}",
+            )
+        )
+    if takes:
+        rows.append(
+            (
+                "Recorded takes",
+                f"{', '.join(str(t['file']) for t in takes)}; share "
+                f"{num(s.get('recorded_fraction'))}, placement ± "
+                f"{num(s.get('placement_spread_m'), 'm')} per axis, yaw "
+                f"{_range(s.get('yaw_deg', (0, 0)), '°')}, playback speed "
+                f"{_range(s.get('time_scale', (1, 1)), '×')}",
+            )
+        )
+    else:
+        rows.append(("Recorded takes", "none (the cell's motion is not a recorded take)"))
+    timing = st.get("timing")
+    if timing:
+        spm = timing.get("samples_per_minute")
+        rows.append(
+            (
+                "Executor (timing only)",
+                f"{timing['executor']}, {timing['workers']} workers, wall time "
+                f"{num(timing['wall_time_s'], 's')}"
+                + (f" ({num(spm, 'samples/min', 3)})" if spm else "")
+                + "; the results depend on the seed and the settings above, not on the "
+                "executor or the number of workers",
+            )
+        )
+    command = (
+        f"isocert stress {st['path']} --samples {len(st['samples'])} --seed {s['seed']} "
+        f"--duration {float(s['duration_s']):g}"
+        + (" --pybullet" if s["plant"] == "pybullet" else "")
+        + " --out DIR"
+    )
+    rows.append(("Command", command))
+    return rows
+
+
+def _stress_distribution(ratios: Sequence[RegionGamma]) -> list[list[Cell]]:
+    rows: list[list[Cell]] = []
+    for d in ratios:
+        rows.append(
+            [
+                d.region,
+                num(d.gamma, "1/s"),
+                str(d.ratio.size),
+                _ratio_text(quantile(d.ratio, 0.5)),
+                _ratio_text(quantile(d.ratio, 0.95)),
+                (_ratio_text(float(d.ratio.max())), f"({num(float(d.energy_J.max()), 'J')})"),
+                num(d.e_max_J, "J"),
+                str(int((d.contacts > 0).sum())),
+                str(int((d.energy_J > d.e_max_J).sum())),
+            ]
+        )
+    return rows
+
+
+def _counts(values: Sequence[int]) -> tuple[str, ...]:
+    n_any = sum(v > 0 for v in values)
+    runs = "run" if n_any == 1 else "runs"
+    return (str(sum(values)), f"({n_any} {runs}, max {max(values, default=0)})")
+
+
+def _stress_per_gamma(st: Mapping[str, Any]) -> tuple[list[list[Cell]], list[list[Cell]]]:
+    """Per gamma: the invariance and controller counts, and the cycle times."""
+    inv: list[list[Cell]] = []
+    cycle: list[list[Cell]] = []
+    gammas = list(dict.fromkeys(float(r["gamma"]) for o in st["samples"] for r in o["runs"]))
+    horizon = num(st["settings"]["duration_s"], "s")
+    for g in gammas:
+        runs = [r for o in st["samples"] for r in o["runs"] if float(r["gamma"]) == g]
+        outside = [int(r["steps_outside_safe_set"]) for r in runs]
+        margins = [
+            float(r["worst_safe_set_margin_m_s"])
+            for r in runs
+            if r["worst_safe_set_margin_m_s"] is not None
+        ]
+        inv.append(
+            [
+                num(g, "1/s"),
+                str(len(runs)),
+                (str(sum(v > 0 for v in outside)), f"({sum(outside)} steps)"),
+                num(min(margins), "m/s") if margins else "never active",
+                _counts([int(r["outside_covering_steps"]) for r in runs]),
+                _counts([int(r["infeasible_steps"]) for r in runs]),
+                _counts([int(r["fallback_steps"]) for r in runs]),
+                _counts([int(r["contacts"]) for r in runs]),
+                str(sum(int(r["sustained_contacts"]) for r in runs)),
+            ]
+        )
+        done = np.array([float(r["cycle_time_s"]) for r in runs if r["cycle_time_s"] is not None])
+        stats: list[Cell] = (
+            [
+                num(quantile(done, 0.5), "s"),
+                num(quantile(done, 0.95), "s"),
+                num(float(done.max()), "s"),
+            ]
+            if done.size
+            else ["—", "—", "—"]
+        )
+        cycle.append(
+            [
+                num(g, "1/s"),
+                f"{done.size} of {len(runs)}",
+                *stats,
+                (str(len(runs) - done.size), f"(horizon {horizon})"),
+            ]
+        )
+    return inv, cycle
+
+
+def _motion_text(motion: Mapping[str, Any]) -> str:
+    if motion.get("type") == "random_reaching" and "v_max" in motion:
+        return f"hand speed up to {num(motion['v_max'], 'm/s', 3)}"
+    placement = motion.get("placement") or {}
+    if "time_scale" in placement:
+        yaw = (placement.get("rotation_rpy_deg") or [0, 0, 0])[2]
+        return f"yaw {num(yaw, '°', 3)}, playback speed {num(placement['time_scale'], '', 3)}×"
+    return str(motion.get("type", "—"))
+
+
+def _stress_worst(data: FolderData, st: Mapping[str, Any]) -> list[dict[str, Any]]:
+    by_index = {int(o["index"]): o for o in st["samples"]}
+    out = []
+    for w in st["worst"]:
+        o = by_index.get(int(w["index"]))
+        if o is None:
+            raise ReportError(
+                f"{data.folder / 'stress.json'}: worst case {w['index']} is not among the "
+                "samples; re-run `isocert stress`"
+            )
+        best = (-1.0, "—", 0.0)
+        for r in o["runs"]:
+            for g in r["regions"]:
+                x = energy_ratio(float(g["worst_energy_J"]), float(g["e_max_J"]))
+                if x > best[0]:
+                    best = (x, str(g["id"]), float(r["gamma"]))
+        outside = sum(int(r["steps_outside_safe_set"]) for r in o["runs"])
+        infeasible = sum(int(r["infeasible_steps"]) for r in o["runs"])
+        fallback = sum(int(r["fallback_steps"]) for r in o["runs"])
+        present = (data.folder / str(w["file"])).is_file()
+        out.append(
+            {
+                "bad": best[0] > 1.0 or outside > 0,
+                "index": str(w["index"]),
+                "kind": str(w["kind"]),
+                "motion": _motion_text(o.get("motion") or {}),
+                "region": best[1],
+                "gamma": num(best[2], "1/s"),
+                "cells": [
+                    _ratio_text(best[0]) if best[0] >= 0.0 else "—",
+                    str(outside),
+                    f"{infeasible} / {fallback}",
+                ],
+                "command": f"isocert simulate {w['file']}",
+                "present": present,
+            }
+        )
+    return out
+
+
+def _stress(data: FolderData) -> dict[str, Any]:
+    """The stress section: settings, histogram, distribution, counts, cycle times, worst."""
+    command = STRESS_COMMAND.replace("CELL", _cell_path(data))
+    st = data.stress
+    if st is None:
+        return {"run": False, "command": command}
+    ratios = stress_ratios(st)
+    inv, cycle = _stress_per_gamma(st)
+    n = len(st["samples"])
+    figure = (
+        _fig(
+            figure_stress_histogram(ratios),
+            f"Worst contact energy of each run over the region's E_max, {n} samples per γ; "
+            "the dashed line is E_max (ratio 1). Runs without a contact (E = 0 J) are "
+            "counted in the legend and not drawn.",
+        )
+        if ratios
+        else None
+    )
+    return {
+        "run": True,
+        "command": command,
+        "settings": _stress_settings(st),
+        "figure": figure,
+        "distribution": _stress_distribution(ratios),
+        "invariance": inv,
+        "cycle": cycle,
+        "worst": _stress_worst(data, st),
+        "samples": n,
+    }
+
+
 def _assumptions(data: FolderData) -> list[str]:
     from isocert.checks import SUSTAINED_CONTACT_S
 
@@ -641,12 +1193,27 @@ def _assumptions(data: FolderData) -> list[str]:
         "v_max, a_max (eqs. 12, 13); the controller's own counts (outside the covering, "
         "infeasible, fallback) are reported beside."
     )
+    if data.certificate is not None:
+        feasible = (
+            "a proof of the feasibility of the ZCBF condition under the joint bounds (the "
+            "certificate samples it at the robot states and human states of its settings)"
+        )
+    else:
+        feasible = (
+            "the feasibility of the ZCBF condition under the joint bounds beyond the "
+            "infeasible steps counted (no certificate.json), coverings other than the one at "
+            "the initial configuration (the run uses scaled copies of normalised coverings)"
+        )
+    if data.stress is not None:
+        motions = (
+            f"human motions other than the one simulated and the "
+            f"{len(data.stress['samples'])} stress samples"
+        )
+    else:
+        motions = "any human motion other than the one simulated (no stress.json)"
     out.append(
-        "Not checked: pressure limits (p_max of Table A.2; v_PFL is force-based), the "
-        "feasibility of the ZCBF condition under the joint bounds beyond the infeasible steps "
-        "counted, coverings other than the one at the initial configuration (the run uses "
-        "scaled copies of normalised coverings), sensor or controller faults, and any "
-        "human motion other than the one simulated."
+        "Not checked: pressure limits (p_max of Table A.2; v_PFL is force-based), "
+        f"{feasible}, sensor or controller faults, and {motions}."
     )
     out.append(
         "Baselines (nominal, pfl_conservative, ssm) are simulated against the same human "
@@ -687,6 +1254,8 @@ def report_context(data: FolderData, verdict: Verdict, rendered: str) -> dict[st
         "nominal_walk": _nominal_walk(data),
         "runs": _runs(data.results) if data.results is not None else None,
         "run_figures": _run_figures(data),
+        "certificate": _certificate(data),
+        "stress": _stress(data),
         "assumptions": _assumptions(data),
         "checks": _checks_table(verdict),
     }
@@ -750,7 +1319,7 @@ def render_report(folder: Path, *, pdf: bool = True) -> ReportFiles:
             it is malformed.
     """
     data = load_folder(folder)
-    verdict = decide(data.results, data.analysis)
+    verdict = verdict_of_folder(data)
     t0 = time.perf_counter()
     stamp = datetime.now(UTC).isoformat(timespec="seconds")
     html = render_html(data, verdict, f"Report rendered {stamp} by isocert")
