@@ -21,6 +21,9 @@ ZCBF row  phi qddot >= -beta - gamma h  within the filter's boxes lb <= qddot <=
   (SciPy HiGHS); its optimum is the margin. A state where another pair of the region is a
   hazard (outside its covering while approaching, or touching) is a fallback state: the
   filter brakes there and solves no QP; it is counted apart.
+- Exactly the rows the filter enforces are checked: a state separating faster than its safe
+  set's artificial edge v_up (where the covering overhangs S) gets no row in the filter, so it
+  is counted apart (``not_enforced``) and is left out of the infeasible count and fraction.
 - Item 1: every distinct normalised covering used is checked against the real edges of its
   (rounded) shape, and the SI covering of the first state that used it against its own S.
 
@@ -138,6 +141,7 @@ class StateSamples:
         joint_margin: LP margin with all those rows (M, G) 1/s (= margin for one row;
             0 for fallback states, which solve no QP).
         fallback: another pair of the region is a hazard: the filter brakes (M,) bool.
+        enforced: the filter enforces the pair's own row, i.e. v_rel <= v_up (M,) bool.
         edge: index into ``EDGES`` of the edge of S nearest the state (M,), in the
             normalised plane (d / d_b, v / w) of ``isocert.covering``.
     """
@@ -159,6 +163,7 @@ class StateSamples:
     rows: NDArray[np.intp]
     joint_margin: FloatArray
     fallback: NDArray[np.bool_]
+    enforced: NDArray[np.bool_]
     edge: NDArray[np.intp]
 
     def __post_init__(self) -> None:
@@ -207,18 +212,26 @@ class PairResult:
     multi_row_states: int
     joint_infeasible: int
     fallback_states: int
+    not_enforced: int  # states with v_rel > v_up: the filter enforces no row there
     by_edge: tuple[tuple[str, int, int], ...]  # (edge, states, infeasible) per EDGES entry
     worst: tuple[WorstCase, ...]
 
     @property
+    def enforced_states(self) -> int:
+        return self.states - self.not_enforced
+
+    @property
     def fraction_infeasible(self) -> float:
-        return self.infeasible / self.states if self.states else 0.0
+        """Infeasible share of the states whose row the filter enforces."""
+        n = self.enforced_states
+        return self.infeasible / n if n else 0.0
 
     def to_json(self) -> dict[str, Any]:
         return {
             "pair": self.pair,
             "gamma": self.gamma,
             "states": self.states,
+            "not_enforced": self.not_enforced,
             "skipped_draws": self.skipped,
             "infeasible": self.infeasible,
             "fraction_infeasible": self.fraction_infeasible,
@@ -293,8 +306,14 @@ class Certificate:
         return sum(r.infeasible for r in self.results)
 
     @property
+    def not_enforced(self) -> int:
+        """Sampled states (not per gamma) separating faster than v_up: no row enforced."""
+        return int(np.count_nonzero(~self.states.enforced))
+
+    @property
     def fraction_infeasible(self) -> float:
-        total = sum(r.states for r in self.results)
+        """Infeasible share of the (state, gamma) checks whose row the filter enforces."""
+        total = sum(r.enforced_states for r in self.results)
         return self.infeasible / total if total else 0.0
 
     @property
@@ -332,6 +351,7 @@ class Certificate:
                 "t_s": self.configurations.t_s.tolist(),
             },
             "states": int(self.states.d.shape[0]),
+            "not_enforced": self.not_enforced,
             "infeasible": self.infeasible,
             "fraction_infeasible": self.fraction_infeasible,
             "results": [r.to_json() for r in self.results],
@@ -508,11 +528,11 @@ class _Sampler:
         geo, uJ, u_drift, v_max, a_max = self.safety.pair_bounds(kin, qdot, pos, vel)
         mine = np.flatnonzero(pr.region_index == r)  # the pairs of this region, p among them
         D, V, A, B = (np.empty((mine.size, cov.n)) for _ in range(4))
-        d_max = np.empty(mine.size)
+        d_max, v_up = np.empty(mine.size), np.empty(mine.size)
         for k, pk in enumerate(mine):
             pk_params, pk_cov = self._covering(int(pk), float(v_max[pk]), float(a_max[pk]))
             D[k], V[k], A[k], B[k] = pk_cov.D, pk_cov.V, pk_cov.a, pk_cov.b
-            d_max[k] = pk_params.d_max
+            d_max[k], v_up[k] = pk_params.d_max, pk_params.v_up
         terms = barrier_terms(geo.d[mine], geo.v[mine], D, V, A, B)
         own = int(np.flatnonzero(mine == p)[0])
         sub = _subset(geo, mine)
@@ -524,14 +544,19 @@ class _Sampler:
         required = rows.lower[:, None] - self.gammas[None, :] * rows.h[:, None]  # (k, G)
         achievable = np.maximum(rows.phi * lb, rows.phi * ub).sum(axis=1)  # (k,)
         margin = achievable[own] - required[own]
-        active = sub.d <= d_max
+        # As the filter: no row for a pair separating faster than its v_up (not in contact).
+        beyond = (sub.v > v_up) & (sub.d > 0.0) & ~sub.degenerate
+        active = (sub.d <= d_max) & ~beyond
         touching = active & (sub.d <= 0.0) & ~sub.degenerate
         hazard = active & (sub.degenerate | touching | (~terms.inside & (sub.v < 0.0)))
         used = active & terms.inside & ~hazard & ~touching
-        used[own] = True
+        enforced = not bool(beyond[own])
+        used[own] = enforced
         fallback = bool(np.any(hazard))
         if fallback:
             joint = np.zeros_like(margin)
+        elif not enforced:
+            joint = margin
         elif used.sum() > 1:
             joint = np.array(
                 [
@@ -548,6 +573,7 @@ class _Sampler:
             ("human_position", x_h), ("human_velocity", v_h), ("u_a_h", u_a_h[own]),
             ("achievable", achievable[own]), ("required", required[own]), ("margin", margin),
             ("rows", int(used.sum())), ("joint_margin", joint), ("fallback", fallback),
+            ("enforced", enforced),
             ("edge", _nearest_edge(float(sub.d[own]), float(sub.v[own]), params)),
         ):  # fmt: skip
             out[name].append(value)
@@ -567,6 +593,7 @@ class _Sampler:
             "rows": np.intp,
             "edge": np.intp,
             "fallback": np.bool_,
+            "enforced": np.bool_,
         }
         arrays: dict[str, NDArray[Any]] = {}
         for name, values in self.rows.items():
@@ -650,7 +677,8 @@ def _pair_result(
     conf: Configurations,
     worst: int,
 ) -> PairResult:
-    idx = np.flatnonzero(st.pair == p)
+    every = np.flatnonzero(st.pair == p)
+    idx = every[st.enforced[every]]  # the states whose row the filter enforces
     margin = st.margin[idx, g]
     joint = st.joint_margin[idx, g]
     fallback = st.fallback[idx]
@@ -660,17 +688,18 @@ def _pair_result(
     return PairResult(
         pair=name,
         gamma=gamma,
-        states=int(idx.size),
+        states=int(every.size),
         skipped=skipped,
         infeasible=int(np.count_nonzero(margin < 0.0)),
         min_margin_per_s=float(margin.min()) if idx.size else 0.0,
         multi_row_states=int(np.count_nonzero(multi)),
         joint_infeasible=int(np.count_nonzero(multi & (joint < 0.0))),
         fallback_states=int(np.count_nonzero(fallback)),
+        not_enforced=int(every.size - idx.size),
         by_edge=tuple(
             (
                 e,
-                int(np.count_nonzero(st.edge[idx] == j)),
+                int(np.count_nonzero(st.edge[every] == j)),
                 int(np.count_nonzero((st.edge[idx] == j) & (margin < 0.0))),
             )
             for j, e in enumerate(EDGES)

@@ -7,14 +7,17 @@ Each control step, for P pairs (control point x body region):
    qddot_avail = qddot_max as printed, ``"velocity_box"`` credits each joint only with the
    acceleration the velocity box leaves it in the braking direction this step;
 2. the safe set of each pair and its covering, scaled from the cache (never re-fitted);
-3. one ZCBF row per active pair (d <= d_max), solved with the boxes as a QP;
+3. one ZCBF row per active pair (d <= d_max, and v <= v_up unless in contact), solved with the
+   boxes as a QP;
 4. the fallback — maximum braking along u_s of the most critical pair within the boxes —
    when an approaching pair is outside the covering, at contact (d <= 0) or with coincident
    centres, and on the step after an infeasible one. An infeasible QP is re-solved relaxed
    (penalised slack on the rows) and flagged.
 
 Outside the covering while separating (v >= 0, e.g. faster than v_up) is not a hazard: the
-row is dropped and the step is counted, not braked. The filter never raises inside the loop
+row is dropped and the step is counted, not braked. A pair not in contact separating faster
+than its artificial edge v_up gets no row at all, even where the covering overhangs that edge,
+since nothing beyond v_up is unsafe (math.md section 4). The filter never raises inside the loop
 and never returns NaN: a failed solve falls back too.
 """
 
@@ -192,15 +195,20 @@ class SafetyFilter:
         rows = cbf_rows(geo, terms, uJ, u_drift, u_a_h, s.gamma)
 
         active = geo.d <= d_max
+        # Separating faster than the artificial edge v_up: outside the region S describes but
+        # not unsafe, so no row (the covering's overhang there would only hold the robot back).
+        v_up = np.array([params.v_up for params in sets])
+        beyond = active & (geo.v > v_up) & (geo.d > 0.0) & ~geo.degenerate
+        enforced = active & ~beyond
         # In contact and already separating: keep the task going, but never push again (the
         # row v_rel(next step) >= 0). In contact and approaching: brake.
         touching = active & (geo.d <= 0.0) & ~geo.degenerate
         separating = touching & (geo.v >= 0.0)
-        hazard = active & (
+        hazard = enforced & (
             (touching & ~separating) | geo.degenerate | (~terms.inside & (geo.v < 0.0) & ~touching)
         )
         outside = bool(np.any(active & ~terms.inside))
-        use_row = active & terms.inside & ~hazard & ~touching
+        use_row = enforced & terms.inside & ~hazard & ~touching
         lower = np.where(use_row, rows.lower, INACTIVE)
         phi = rows.phi
         if separating.any():
@@ -221,7 +229,7 @@ class SafetyFilter:
 
         if hazard.any() or self._previous_infeasible:
             # Most critical: a hazardous pair first, else the smallest barrier among active.
-            score = np.where(hazard, geo.d - 1e9, np.where(active, terms.h, np.inf))
+            score = np.where(hazard, geo.d - 1e9, np.where(enforced, terms.h, np.inf))
             reason = (
                 "after an infeasible step"
                 if not hazard.any()
@@ -240,12 +248,12 @@ class SafetyFilter:
             self._previous_infeasible = True
             status = f"{sol.status}/relaxed {relaxed.status}"
             if relaxed.status != "optimal":
-                worst = int(np.argmin(np.where(active, terms.h, np.inf)))
+                worst = int(np.argmin(np.where(enforced, terms.h, np.inf)))
                 return self._brake(worst, uJ, lb, ub, True, "relaxed QP failed", status, common)
             qddot, slack = relaxed.x, relaxed.slack
         qddot = np.clip(qddot, lb, ub)
         if s.discrete_guard:
-            exit_pair = _predicted_exit(geo, uJ, u_drift, u_a_h, qddot, sets, active, s.dt)
+            exit_pair = _predicted_exit(geo, uJ, u_drift, u_a_h, qddot, sets, enforced, s.dt)
             if exit_pair >= 0:
                 return self._brake(
                     exit_pair, uJ, lb, ub, infeasible, "predicted to leave S", status, common

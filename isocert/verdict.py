@@ -13,10 +13,11 @@ Rules (what decides PASS or FAIL):
 - A check that could not be made (no zcbf run, no analysis.json, no results.json) makes the
   verdict INCOMPLETE, never PASS. FAIL wins over INCOMPLETE.
 - Optional, when their files are in the folder: the sampled forward-invariance certificate
-  (certificate.json of ``isocert certify``) FAILS the verdict if any sampled state has no
-  admissible qddot or a covering it used has boundary samples outside S; the stress test
-  (stress.json of ``isocert stress``) FAILS it if any sample's worst contact energy exceeds
-  E_max or any of its runs has a step outside S. Absent, they are "not run": listed, never
+  (certificate.json of ``isocert certify``) FAILS the verdict if any sampled state whose row
+  the filter enforces (not beyond v_up) has no admissible qddot or a covering it used has
+  boundary samples outside S; the stress test (stress.json of ``isocert stress``) FAILS it if
+  any sample's worst contact energy exceeds E_max or any of its runs has a step outside S or
+  a sustained contact. Absent, they are "not run": listed, never
   counted as passed, and they do not change the verdict.
 """
 
@@ -379,7 +380,9 @@ def certificate_checks(certificate: Mapping[str, Any] | None) -> list[Check]:
     out = []
     for r in certificate["results"]:
         name = f"{r['pair']}/gamma{float(r['gamma']):g}"
-        n, bad = int(r["states"]), int(r["infeasible"])
+        # States separating faster than v_up get no row in the filter: not part of the check.
+        skip = int(r.get("not_enforced", 0))
+        n, bad = int(r["states"]) - skip, int(r["infeasible"])
         joint = r["joint"]
         j_bad, multi = int(joint["infeasible"]), int(joint["multi_row_states"])
         fallback = int(joint["fallback_states"])
@@ -400,7 +403,7 @@ def certificate_checks(certificate: Mapping[str, Any] | None) -> list[Check]:
         msg = (
             f"{head}: {bad} of {n} sampled near-boundary states ({100 * bad / n:.1f} %) have "
             f"no admissible qddot within the joint bounds (worst margin {margin:+.3g} 1/s; "
-            f"{rows})"
+            f"{rows}; {skip} states beyond v_up, where no row is enforced, not counted)"
         )
         ok = bad == 0 and j_bad == 0
         msg += "." if ok else "; there the filter's QP is infeasible and h > 0 cannot be kept."
@@ -413,6 +416,7 @@ def certificate_checks(certificate: Mapping[str, Any] | None) -> list[Check]:
             "multi_row_states": multi,
             "joint_infeasible": j_bad,
             "fallback_states": fallback,
+            "not_enforced": skip,
             "skipped_draws": int(r["skipped_draws"]),
         }
         out.append(_check("certificate", name, ok, msg, numbers))
@@ -525,7 +529,35 @@ def stress_checks(stress: Mapping[str, Any] | None) -> list[Check]:
     }
     name = "forward invariance: no step outside S"
     out.append(_check("stress", name, not outside, msg, numbers))
+    out.append(_stress_sustained(runs, len(samples)))
     return out
+
+
+def _stress_sustained(runs: list[tuple[int, Mapping[str, Any]]], samples: int) -> Check:
+    """FAIL on any sustained contact of the stress runs, as in the main verdict: it is
+    quasi-static and a kinematic simulation cannot measure its force."""
+    hit = [(i, r) for i, r in runs if int(r["sustained_contacts"]) > 0]
+    total = sum(int(r["sustained_contacts"]) for _, r in hit)
+    if hit:
+        i, r = max(hit, key=lambda x: (int(x[1]["sustained_contacts"]), -x[0]))
+        msg = (
+            f"Stress test: {total} sustained contacts (longer than {SUSTAINED_CONTACT_S:g} s) in "
+            f"{len(hit)} of {len(runs)} runs, most in sample {i} at gamma "
+            f"{float(r['gamma']):g} 1/s: sustained contact is quasi-static and a kinematic "
+            "simulation cannot measure its force."
+        )
+    else:
+        msg = (
+            f"Stress test: no contact longer than {SUSTAINED_CONTACT_S:g} s in "
+            f"{len(runs)} runs over {_plural(samples, 'sample')}."
+        )
+    numbers = {
+        "runs": len(runs),
+        "runs_with_sustained_contacts": len(hit),
+        "sustained_contacts": total,
+        "sustained_threshold_s": SUSTAINED_CONTACT_S,
+    }
+    return _check("stress", "no sustained contact", not hit, msg, numbers)
 
 
 # ---------------------------------------------------------------------------------------------

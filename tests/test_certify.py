@@ -52,8 +52,8 @@ def _lp_max(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> float:
 
 def _independent_row(
     cell: Cell, q: np.ndarray, qdot: np.ndarray, x_h: np.ndarray, v_h: np.ndarray, u_a_h: float
-) -> tuple[np.ndarray, float, float, float, float]:
-    """phi (n,), beta, h, d, v of the single pair of the paper cell, from math.md sections
+) -> tuple[np.ndarray, float, float, float, float, float]:
+    """phi (n,), beta, h, d, v, v_up of the single pair of the paper cell, from math.md sections
     2-5 written out here (eqs. 7-13, 22-25), with the filter's covering for that state."""
     cp, region = cell.control_points[0], cell.regions[0]
     kin = cell.robot.point_kinematics(q, qdot, [cp.frame_id])
@@ -77,7 +77,7 @@ def _independent_row(
             w_d += -2.0 * (d - D) / a**2
             w_v += -2.0 * (v - V) / b**2
     beta = w_d * v + w_v * (float(u @ drift) - u_a_h + (float(dv @ dv) - v * v) / rho)
-    return w_v * uJ, beta, h, d, v
+    return w_v * uJ, beta, h, d, v, params.v_up
 
 
 def test_fraction_reproduced_by_an_independent_lp(
@@ -87,10 +87,11 @@ def test_fraction_reproduced_by_an_independent_lp(
     safety = make_filter(paper, 1.0, enabled=True, solver="daqp", cache=CoveringCache(100))
     gammas = np.array(certificate.settings.gammas)
     infeasible = np.zeros(len(gammas), dtype=int)
+    enforced = 0
     for k in range(st.d.shape[0]):
         c = int(st.config[k])
         q, qdot = configurations.q[c], configurations.qdot[c]
-        phi, beta, h, d, v = _independent_row(
+        phi, beta, h, d, v, v_up = _independent_row(
             paper, q, qdot, st.human_position[k], st.human_velocity[k], float(st.u_a_h[k])
         )
         assert d == pytest.approx(st.d[k], abs=1e-9)
@@ -102,10 +103,16 @@ def test_fraction_reproduced_by_an_independent_lp(
         margin = best - required
         scale = 1.0 + abs(best) + np.abs(required)
         np.testing.assert_allclose(st.margin[k], margin, atol=1e-7 * scale.max())
-        infeasible += margin < 0.0
+        # The filter enforces no row separating faster than v_up: neither does the check.
+        assert bool(st.enforced[k]) == (v <= v_up)
+        if v <= v_up:
+            enforced += 1
+            infeasible += margin < 0.0
     reported = [r.infeasible for r in certificate.results]
     assert reported == infeasible.tolist()
-    fraction = infeasible.sum() / (st.d.shape[0] * len(gammas))
+    assert certificate.not_enforced == st.d.shape[0] - enforced > 0
+    assert all(r.not_enforced == certificate.not_enforced for r in certificate.results)
+    fraction = infeasible.sum() / (enforced * len(gammas))
     assert certificate.fraction_infeasible == pytest.approx(fraction, abs=0.0)
     # Not a degenerate check: the paper cell has both kinds of states near its boundary.
     assert 0.0 < certificate.fraction_infeasible < 1.0
@@ -122,7 +129,7 @@ def test_states_are_inside_the_covering_near_its_boundary(certificate: Certifica
     # that ellipse; the union's boundary points are in no other ellipse, so h stays small.
     assert np.median(st.h) < 0.2
     assert {r.worst[0].margin_per_s for r in certificate.results} == {
-        float(min(st.margin[:, g])) for g in range(len(certificate.settings.gammas))
+        float(min(st.margin[st.enforced, g])) for g in range(len(certificate.settings.gammas))
     }
 
 

@@ -145,3 +145,37 @@ def test_a_crashing_solver_ends_in_braking_not_an_exception(
     assert result.fallback and result.infeasible
     assert np.all(np.isfinite(result.qddot))
     assert safety.solver_errors and "solver crashed" in safety.solver_errors[0]
+
+
+def test_no_row_beyond_the_artificial_edge_v_up(cell: Cell, cache: CoveringCache) -> None:
+    """The person 2 cm away, moving off just faster than v_up, in the covering's overhang
+    above v_up: nothing is unsafe there, so the tool's acceleration away (which drives v
+    further up) is not held back: the filtered step is the nominal one."""
+    safety = make_filter(cell, 15.0, enabled=True, solver="daqp", cache=cache)
+    q, qdot = cell.initial_q, np.zeros(6)
+    fid = cell.control_points[0].frame_id
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    u = np.array([0.0, -1.0, 0.0])  # u_s (person to tool); xdd_des of _step is along it
+    d = 0.02
+    human = (kin.position[0] - (d + float(safety.pairs.radius[0])) * u)[None]
+    _, _, _, v_max, a_max = safety.pair_bounds(kin, qdot, human, np.zeros((1, 3)))
+    params = safety.safe_set(0, float(v_max[0]), float(a_max[0]))
+    cov = cache.scaled(params)
+    x = (d - cov.D) / cov.a
+    top = float(
+        np.max(
+            np.where(np.abs(x) < 1.0, cov.V + cov.b * np.sqrt(np.maximum(1.0 - x * x, 0.0)), -1.0)
+        )
+    )
+    assert top > params.v_up + 0.1  # the covering overhangs v_up at this distance
+    v = 1.01 * params.v_up  # the row here (h ~ 3) would even pull the tool toward the person
+    result, _ = _step(cell, cache, qdot, human, (-v * u)[None])
+    assert result.v_rel[0] == pytest.approx(v, rel=1e-9)
+    assert result.active[0] and result.inside[0] and result.h[0] > 0.0
+    assert not result.fallback and not result.infeasible
+    nominal, _ = _step(cell, cache, qdot, human, (-v * u)[None], enabled=False)
+    np.testing.assert_allclose(result.qddot, nominal.qddot, atol=1e-9)
+    # Just below v_up the same push is held back by the row.
+    below, _ = _step(cell, cache, qdot, human, (-0.999 * params.v_up * u)[None])
+    assert below.inside[0] and not below.fallback
+    assert np.max(np.abs(below.qddot - nominal.qddot)) > 1e-3

@@ -646,9 +646,10 @@ def test_certificate_failure_decides_the_verdict_with_its_numbers(
     failed = [c for c in v.checks if c.outcome == "fail"]
     assert failed and all(c.family == "certificate" for c in failed), [c.name for c in failed]
     for r in (r for r in cert["results"] if r["infeasible"]):
+        n = r["states"] - r["not_enforced"]  # beyond v_up the filter enforces no row
         phrase = (
-            f"{r['infeasible']} of {r['states']} sampled near-boundary states "
-            f"({100 * r['infeasible'] / r['states']:.1f} %) have no admissible qddot"
+            f"{r['infeasible']} of {n} sampled near-boundary states "
+            f"({100 * r['infeasible'] / n:.1f} %) have no admissible qddot"
         )
         assert phrase in _reasons(v)
 
@@ -753,7 +754,9 @@ def _certificate(infeasible: int = 0, joint: int = 0, outside: int = 0) -> dict[
     }
 
 
-def _stress(energies: list[float], outside: int = 0, e_max: float = 0.045) -> dict[str, Any]:
+def _stress(
+    energies: list[float], outside: int = 0, e_max: float = 0.045, sustained: int = 0
+) -> dict[str, Any]:
     def run(energy: float) -> dict[str, Any]:
         return {
             "gamma": 15.0,
@@ -762,7 +765,7 @@ def _stress(energies: list[float], outside: int = 0, e_max: float = 0.045) -> di
             "worst_safe_set_margin_m_s": -0.02 if outside else 0.05,
             "infeasible_steps": 1,
             "fallback_steps": 2,
-            "sustained_contacts": 0,
+            "sustained_contacts": sustained,
         }
 
     samples = [
@@ -791,6 +794,7 @@ def test_a_clean_certificate_and_stress_test_pass_and_are_cited() -> None:
             "`isocert simulate worst/1.yaml`); 1 of 2 runs over E_max",
         ),
         ({"stress": _stress([0.01], outside=4)}, "1 of 1 runs have active steps outside S (4"),
+        ({"stress": _stress([0.01], sustained=2)}, "2 sustained contacts (longer than"),
     ],
 )
 def test_certificate_and_stress_failures_fail_the_verdict(
