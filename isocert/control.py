@@ -457,11 +457,47 @@ def _build_schedule(
     return _frozen(w), not closed, sched
 
 
+class _Timed:
+    """The timing of a scheduled trajectory (Cartesian or joint), shared by both kinds."""
+
+    _schedule: _Schedule
+
+    @property
+    def duration_s(self) -> float:
+        """Total duration of all cycles [s]; the reference rests at its final point after."""
+        return self._schedule.duration_s
+
+    @property
+    def cycle_duration_s(self) -> float:
+        """Duration of one cycle, dwells included [s]."""
+        return self._schedule.cycle_duration_s
+
+    @property
+    def segment_end_times(self) -> FloatArray:
+        """Arrival time at the end of every segment of every cycle [s], (cycles * m,)."""
+        return self._schedule.move_end_arr
+
+    @property
+    def segment_start_times(self) -> FloatArray:
+        """Departure time (after the dwell) of every segment of every cycle [s], (cycles * m,)."""
+        return self._schedule.move_start_arr
+
+    @property
+    def segment_durations_s(self) -> FloatArray:
+        """Motion time of each segment of one cycle [s], (m,)."""
+        return self._schedule.move_time
+
+    def progress(self, t: float) -> float:
+        """Fraction of the total path length (all cycles; Euclidean in q for a joint
+        trajectory) covered by the reference at t [s]."""
+        return self._schedule.progress(t)
+
+
 # --- Cartesian trajectory --------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class CartesianTrajectory:
+class CartesianTrajectory(_Timed):
     """Straight-line Cartesian task of one control point; build it with ``cartesian_trajectory``.
 
     Attributes:
@@ -480,34 +516,9 @@ class CartesianTrajectory:
     _schedule: _Schedule = field(repr=False)
 
     @property
-    def duration_s(self) -> float:
-        """Total duration of all cycles [s]; the reference rests at ``final_position`` after."""
-        return self._schedule.duration_s
-
-    @property
-    def cycle_duration_s(self) -> float:
-        """Duration of one cycle, dwells included [s]."""
-        return self._schedule.cycle_duration_s
-
-    @property
     def final_position(self) -> FloatArray:
         """Where the trajectory ends and rests [m], (3,): waypoints[0] (cycles are closed)."""
         return self._schedule.final
-
-    @property
-    def segment_end_times(self) -> FloatArray:
-        """Arrival time at the end of every segment of every cycle [s], (cycles * m,)."""
-        return self._schedule.move_end_arr
-
-    @property
-    def segment_start_times(self) -> FloatArray:
-        """Departure time (after the dwell) of every segment of every cycle [s], (cycles * m,)."""
-        return self._schedule.move_start_arr
-
-    @property
-    def segment_durations_s(self) -> FloatArray:
-        """Motion time of each segment of one cycle [s], (m,)."""
-        return self._schedule.move_time
 
     @property
     def path_length_m(self) -> float:
@@ -523,10 +534,6 @@ class CartesianTrajectory:
         """Reference at times t (T,) [s]: positions [m], velocities [m/s], accelerations [m/s^2],
         each (T, 3) and read-only."""
         return self._schedule.rows_many(t)
-
-    def progress(self, t: float) -> float:
-        """Fraction of the total path length (all cycles) covered by the reference at t [s]."""
-        return self._schedule.progress(t)
 
 
 def cartesian_trajectory(
@@ -567,7 +574,7 @@ def cartesian_trajectory(
 
 
 @dataclass(frozen=True)
-class JointTrajectory:
+class JointTrajectory(_Timed):
     """Joint-space task, straight lines in q, all joints on one time scaling per segment.
 
     Build it with ``joint_trajectory``. Attributes as ``CartesianTrajectory``, with
@@ -587,34 +594,9 @@ class JointTrajectory:
         return int(self.waypoints_q.shape[1])
 
     @property
-    def duration_s(self) -> float:
-        """Total duration of all cycles [s]."""
-        return self._schedule.duration_s
-
-    @property
-    def cycle_duration_s(self) -> float:
-        """Duration of one cycle, dwells included [s]."""
-        return self._schedule.cycle_duration_s
-
-    @property
     def final_q(self) -> FloatArray:
         """Configuration where the trajectory ends and rests [rad], (n,): waypoints_q[0]."""
         return self._schedule.final
-
-    @property
-    def segment_end_times(self) -> FloatArray:
-        """Arrival time at the end of every segment of every cycle [s], (cycles * m,)."""
-        return self._schedule.move_end_arr
-
-    @property
-    def segment_start_times(self) -> FloatArray:
-        """Departure time (after the dwell) of every segment of every cycle [s], (cycles * m,)."""
-        return self._schedule.move_start_arr
-
-    @property
-    def segment_durations_s(self) -> FloatArray:
-        """Motion time of each segment of one cycle [s], (m,)."""
-        return self._schedule.move_time
 
     def sample(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """q [rad], qd [rad/s], qdd [rad/s^2] at time t [s], each (n,) and read-only."""
@@ -624,10 +606,6 @@ class JointTrajectory:
     def sample_many(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """q, qd, qdd at times t (T,) [s], each (T, n)."""
         return self._schedule.rows_many(t)
-
-    def progress(self, t: float) -> float:
-        """Fraction of the total joint-space path length (Euclidean in q) covered at t [s]."""
-        return self._schedule.progress(t)
 
 
 def joint_trajectory(

@@ -210,26 +210,14 @@ class HumanSamples:
     source: str
 
     def __post_init__(self) -> None:
-        T, P = len(self.t), len(self.names)
+        P = len(self.names)
         if len(set(self.names)) != P:
             raise ModelError(f"point names must be unique, got {self.names}")
-        for label in ("position", "velocity", "acceleration"):
-            arr = np.asarray(getattr(self, label), dtype=np.float64)
-            if arr.shape != (T, P, 3):
-                raise ModelError(
-                    f"HumanSamples.{label} must have shape {(T, P, 3)}, got {arr.shape}"
-                )
-            _require_finite(arr, label, self.t, self.names)
-            object.__setattr__(self, label, frozen(arr))
-        valid = np.asarray(self.valid, dtype=bool)
-        if valid.shape != (T, P):
-            raise ModelError(f"HumanSamples.valid must have shape {(T, P)}, got {valid.shape}")
         if len(self.gaps) != P:
             raise ModelError(
                 f"HumanSamples needs one GapReport per point ({P}), got {len(self.gaps)}"
             )
-        object.__setattr__(self, "t", frozen(self.t))
-        object.__setattr__(self, "valid", frozen(valid, bool))
+        _freeze_motion(self)
 
     @property
     def dt(self) -> float:
@@ -261,20 +249,25 @@ class HumanEstimate:
     description: str
 
     def __post_init__(self) -> None:
-        T, P = len(self.t), len(self.names)
-        for label in ("position", "velocity", "acceleration"):
-            arr = np.asarray(getattr(self, label), dtype=np.float64)
-            if arr.shape != (T, P, 3):
-                raise ModelError(
-                    f"HumanEstimate.{label} must have shape {(T, P, 3)}, got {arr.shape}"
-                )
-            _require_finite(arr, label, self.t, self.names)
-            object.__setattr__(self, label, frozen(arr))
-        valid = np.asarray(self.valid, dtype=bool)
-        if valid.shape != (T, P):
-            raise ModelError(f"HumanEstimate.valid must have shape {(T, P)}, got {valid.shape}")
-        object.__setattr__(self, "valid", frozen(valid, bool))
-        object.__setattr__(self, "t", frozen(self.t))
+        _freeze_motion(self)
+
+
+def _freeze_motion(obj: HumanSamples | HumanEstimate) -> None:
+    """Check the shapes ((T, P, 3) motion, (T, P) valid) and finiteness of a frozen motion
+    record and make its arrays read-only."""
+    kind = type(obj).__name__
+    T, P = len(obj.t), len(obj.names)
+    for label in ("position", "velocity", "acceleration"):
+        arr = np.asarray(getattr(obj, label), dtype=np.float64)
+        if arr.shape != (T, P, 3):
+            raise ModelError(f"{kind}.{label} must have shape {(T, P, 3)}, got {arr.shape}")
+        _require_finite(arr, label, obj.t, obj.names)
+        object.__setattr__(obj, label, frozen(arr))
+    valid = np.asarray(obj.valid, dtype=bool)
+    if valid.shape != (T, P):
+        raise ModelError(f"{kind}.valid must have shape {(T, P)}, got {valid.shape}")
+    object.__setattr__(obj, "valid", frozen(valid, bool))
+    object.__setattr__(obj, "t", frozen(obj.t))
 
 
 def _require_finite(arr: FloatArray, label: str, t: FloatArray, names: Sequence[str]) -> None:
