@@ -37,9 +37,9 @@ bench: $(STAMP)
 # docs/mutation.md); not part of `make test`. Prints the surviving mutants and the score.
 MUTATE_JOBS ?= 2
 # Whole modules, and of covering.py only its checks (the construction is not a check).
-MUTANTS ?= "isocert.checks*" "isocert.verdict*" "isocert.safeset*" "isocert.zcbf*" \
-	"isocert.covering.x_outside_points*" "isocert.covering.x__outside_real_edges*" \
-	"isocert.covering.x_barrier*"
+MUTANTS ?= "isocert.evidence.checks*" "isocert.evidence.verdict*" "isocert.safety.safeset*" "isocert.safety.zcbf*" \
+	"isocert.safety.covering.x_outside_points*" "isocert.safety.covering.x__outside_real_edges*" \
+	"isocert.safety.covering.x_barrier*"
 mutate: $(STAMP)
 	rm -rf mutants
 	$(BIN)/mutmut run --max-children $(MUTATE_JOBS) $(MUTANTS)

@@ -1,4 +1,4 @@
-"""Benchmark of the closed-loop certificate (isocert.certify_brake); prints JSON on stdout.
+"""Benchmark of the closed-loop certificate (isocert.jobs.certify_brake); prints JSON on stdout.
 
 - CPU and wall time of ``isocert certify``'s parts on the paper cell: nominal configurations,
   ZCBF-only sampling, closed-loop classification, the envelope bisection;
@@ -19,9 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from isocert.build import load_cell
-from isocert.certify import certify, nominal_configurations
-from isocert.certify_brake import (
+from isocert.jobs.certify import certify, nominal_configurations
+from isocert.jobs.certify_brake import (
     BrakeState,
     certified_speed,
     draw_states,
@@ -29,9 +28,10 @@ from isocert.certify_brake import (
     qp_feasible,
     rollout_check,
 )
-from isocert.covering import CoveringCache
-from isocert.runtime import tune_malloc
-from isocert.scenario import make_filter
+from isocert.model.build import load_cell
+from isocert.safety.covering import CoveringCache
+from isocert.sim.runtime import tune_malloc
+from isocert.sim.scenario import make_filter
 
 CELL = Path(__file__).resolve().parents[1] / "cells" / "ur5_paper.yaml"
 

@@ -1,4 +1,4 @@
-"""Benchmark of the ellipse covering (isocert.covering); prints JSON on stdout.
+"""Benchmark of the ellipse covering (isocert.safety.covering); prints JSON on stdout.
 
 - coverage (of the TRUE SI set, not the rounded one) against n and q, both braking curves,
   with the greedy-only construction as the baseline it has to beat;
@@ -19,14 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from isocert.covering import (
+from isocert.safety.covering import (
     CoveringCache,
     build_normalised,
     coverage,
     outside_points,
     params_key,
 )
-from isocert.safeset import (
+from isocert.safety.safeset import (
     Braking,
     SafeSetParams,
     make_safe_set,

@@ -3,7 +3,7 @@
 Three implementations of the same step, timed on the same recorded states, one pass each
 (this machine is shared and noisy: read the ratios):
 
-- ``fast``: the compiled hot path (``isocert.fastpath``, numba) with DAQP, the default;
+- ``fast``: the compiled hot path (``isocert.safety.fastpath``, numba) with DAQP, the default;
 - ``numpy``: the NumPy reference (``hot_path="numpy"``) with DAQP, the previous default;
 - ``cvxpy``: the NumPy reference with cvxpy + Clarabel, the obvious alternative.
 
@@ -31,11 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from isocert.build import load_cell
-from isocert.covering import CoveringCache
-from isocert.filter import FilterSettings, PairSpec, SafetyFilter
-from isocert.qp import make_backend
-from isocert.runtime import tune_malloc
+from isocert.model.build import load_cell
+from isocert.safety.covering import CoveringCache
+from isocert.safety.filter import FilterSettings, PairSpec, SafetyFilter
+from isocert.safety.qp import make_backend
+from isocert.sim.runtime import tune_malloc
 
 REPO = Path(__file__).resolve().parents[1]
 UR5_POINTS = ["tool0", "wrist_3_link", "wrist_2_link", "wrist_1_link", "forearm_link"]
@@ -53,10 +53,10 @@ IMPLEMENTATIONS = (("fast", "daqp"), ("numpy", "daqp"), ("numpy", "cvxpy"))
 _STARTUP = """
 import time, numpy as np
 t0 = time.perf_counter()
-from isocert.build import load_cell
-from isocert.covering import CoveringCache
-from isocert.filter import FilterSettings, PairSpec, SafetyFilter
-from isocert.qp import make_backend
+from isocert.model.build import load_cell
+from isocert.safety.covering import CoveringCache
+from isocert.safety.filter import FilterSettings, PairSpec, SafetyFilter
+from isocert.safety.qp import make_backend
 cell = load_cell(sys.argv[1])
 ids = [cell.robot.frame_id("tool0")]
 r = cell.robot

@@ -20,11 +20,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from isocert.build import load_cell
-from isocert.covering import CoveringCache
-from isocert.loop import KinematicPlant
-from isocert.runtime import tune_malloc
-from isocert.simulate import simulate_cell
+from isocert.jobs.simulate import simulate_cell
+from isocert.model.build import load_cell
+from isocert.safety.covering import CoveringCache
+from isocert.sim.loop import KinematicPlant
+from isocert.sim.runtime import tune_malloc
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,4 @@
-"""Benchmark of the Monte Carlo stress test (isocert.stress); prints JSON on stdout.
+"""Benchmark of the Monte Carlo stress test (isocert.jobs.stress); prints JSON on stdout.
 
 200 randomised scenarios of the bundled paper cell (``cells/ur5_paper.yaml``): random
 reaching and the HumanRobotHandover take (right hand as the arm) with random placement,
@@ -24,8 +24,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from isocert.build import load_cell
-from isocert.stress import StressResult, Take, stress
+from isocert.jobs.stress import StressResult, Take, stress
+from isocert.model.build import load_cell
 
 ROOT = Path(__file__).resolve().parents[1]
 TAKE = ROOT.parent / "shared" / "data" / "human_motion" / "vicon" / "HumanRobotHandover" / "0.csv"

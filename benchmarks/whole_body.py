@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from isocert.build import Cell, load_cell
-from isocert.covering import CoveringCache
-from isocert.runtime import tune_malloc
-from isocert.scenario import make_filter, task_frame_index
+from isocert.model.build import Cell, load_cell
+from isocert.safety.covering import CoveringCache
+from isocert.sim.runtime import tune_malloc
+from isocert.sim.scenario import make_filter, task_frame_index
 
 REPO = Path(__file__).resolve().parents[1]
 

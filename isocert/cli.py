@@ -4,7 +4,7 @@ Commands parse options, call a library function that returns data, print it (ric
 people, ``--json`` for machines) and set the exit code: 0 success / PASS, 1 a compliance check
 failed, 2 bad input or usage, 3 INCOMPLETE (a check could not be made or did not run).
 Every verdict and exit code comes from the command's own results in memory, never from
-re-reading its output folder; the folder is written whole (``isocert.outputs``). Heavy
+re-reading its output folder; the folder is written whole (``isocert.evidence.outputs``). Heavy
 modules (Pinocchio, PyBullet, matplotlib, cvxpy) are imported inside the commands so that
 ``isocert --help`` is instant.
 """
@@ -23,7 +23,8 @@ from rich.markup import escape
 from rich.table import Table
 from rich.text import Text
 
-from isocert import __version__, cli_args
+from isocert import __version__
+from isocert.commands import cli_args
 from isocert.errors import IsocertError
 
 app = typer.Typer(
@@ -91,7 +92,7 @@ def _main(
 @app.command()
 def schema() -> None:
     """Print the JSON Schema of the cell file (for editors and CI checks)."""
-    from isocert.cell import cell_json_schema
+    from isocert.model.cell import cell_json_schema
 
     _print_json(cell_json_schema())
 
@@ -110,7 +111,7 @@ def regions(
 ) -> None:
     """ISO/TS 15066 Annex A body regions, or the PFL limits (v_PFL, E_max) of a cell's regions."""
     if cell is None:
-        from isocert.regions import region_table
+        from isocert.model.regions import region_table
 
         rows = _run(region_table)
         if as_json:
@@ -118,8 +119,8 @@ def regions(
             return
         _print_body_regions(rows)
         return
-    from isocert.build import load_cell
-    from isocert.regions import cell_region_table
+    from isocert.model.build import load_cell
+    from isocert.model.regions import cell_region_table
 
     loaded = _run(lambda: load_cell(cell))
     limits = [r.limits.to_json() for r in loaded.regions]
@@ -153,8 +154,8 @@ def regions(
 def validate(cell: CellArg) -> None:
     """Check a cell file as simulate does before running: schema, URDF and meshes, frames,
     joints, regions, task, human motion, methods, step budget. Exit 0 if valid, 2 if not."""
-    from isocert.build import load_cell
-    from isocert.preflight import preflight
+    from isocert.jobs.preflight import preflight
+    from isocert.model.build import load_cell
 
     loaded = _run(lambda: load_cell(cell))
     _print_startup_warnings(loaded)
@@ -173,7 +174,7 @@ def validate(cell: CellArg) -> None:
 
 def _print_startup_warnings(loaded: Any) -> None:
     """Start-up problems of the cell (start pose off the path, person inside the robot)."""
-    from isocert.startup import startup_warnings
+    from isocert.jobs.startup import startup_warnings
 
     for w in _run(lambda: startup_warnings(loaded)):
         line = Text("warning:", style="yellow")
@@ -226,9 +227,9 @@ def analyze(
     Exit code 1 if a check fails (a covering leaves the safe set); the analysis alone
     simulates nobody, so its verdict is at best INCOMPLETE, which still exits 0 here.
     """
-    from isocert.analysis import analyze_cell, write_analysis
-    from isocert.build import load_cell
-    from isocert.verdict import decide
+    from isocert.evidence.verdict import decide
+    from isocert.jobs.analysis import analyze_cell, write_analysis
+    from isocert.model.build import load_cell
 
     _check_args(out=out, junit=junit, verdict_json=verdict_json)
     loaded = _run(lambda: load_cell(cell))
@@ -276,7 +277,7 @@ def report(
     manifest.
     """
     _check_args(junit=junit, verdict_json=verdict_json)
-    from isocert.outputs import read_manifest, verify
+    from isocert.evidence.outputs import read_manifest, verify
     from isocert.report.render import folder_verdict
 
     _run(lambda: verify(folder))
@@ -303,7 +304,7 @@ def _command(ctx: typer.Context) -> str:
 
 def _staged(out: Path, write: Callable[[Path], T], *, keep: bool = False) -> T:
     """Run ``write(staging folder)`` and swap the folder in as ``out`` whole."""
-    from isocert.outputs import staged
+    from isocert.evidence.outputs import staged
 
     with staged(out, keep=keep) as stage:
         return write(stage)
@@ -311,7 +312,7 @@ def _staged(out: Path, write: Callable[[Path], T], *, keep: bool = False) -> T:
 
 def _inputs(cell: Any) -> dict[str, Any]:
     """The input files of a loaded cell with their SHA-256 (cell, URDF, motion files)."""
-    from isocert.outputs import input_record
+    from isocert.evidence.outputs import input_record
 
     out: dict[str, Any] = {"cell": input_record(cell.path), "urdf": input_record(cell.urdf_path)}
     motion = cell.spec.human.motion
@@ -332,7 +333,7 @@ def _inputs(cell: Any) -> dict[str, Any]:
 def _manifest(
     stage: Path, command: str, cell: Any | None, previous: dict[str, Any] | None = None
 ) -> None:
-    from isocert.outputs import write_manifest
+    from isocert.evidence.outputs import write_manifest
 
     inputs = _inputs(cell) if cell is not None else dict((previous or {}).get("inputs", {}))
     write_manifest(stage, command=command, inputs=inputs, previous=previous)
@@ -379,7 +380,7 @@ def _finish(
 
 
 def _to_file(path: Path, write: Callable[[Path], Path]) -> Path:
-    from isocert.outputs import OutputError
+    from isocert.evidence.outputs import OutputError
 
     if path.is_dir():
         raise OutputError(f"{path}: is a folder; give a file path")
@@ -399,7 +400,7 @@ def init(
 
     Then: `isocert simulate cell.yaml --report` gives a first report.
     """
-    from isocert.templates import write_example
+    from isocert.model.templates import write_example
 
     written = _run(lambda: write_example(example, path, force=force))
     for p in written:
@@ -455,10 +456,10 @@ def simulate(
     to --out. Exit code 0 PASS, 1 FAIL, 2 bad input, 3 INCOMPLETE (a check could not be
     made: the task did not complete, the person never came near, motion untrusted).
     """
-    from isocert.analysis import analyze_cell, write_analysis
-    from isocert.build import load_cell
-    from isocert.covering import CoveringCache
-    from isocert.simulate import planned_runs, write_results
+    from isocert.jobs.analysis import analyze_cell, write_analysis
+    from isocert.jobs.simulate import planned_runs, write_results
+    from isocert.model.build import load_cell
+    from isocert.safety.covering import CoveringCache
 
     gammas = _gammas(gamma, ctx.args)
     _check_args(seed=seed, duration=duration, out=out, junit=junit, verdict_json=verdict_json)
@@ -471,14 +472,14 @@ def simulate(
         )
         _error(f"{cell}: file not found{hint}")
         raise typer.Exit(EXIT_USAGE)
-    from isocert.runtime import tune_malloc
-    from isocert.verdict import decide
+    from isocert.evidence.verdict import decide
+    from isocert.sim.runtime import tune_malloc
 
     tune_malloc()
     loaded = _run(lambda: load_cell(cell))
     out = out or _default_out(cell)
     _run(lambda: _check_out(out))
-    from isocert.preflight import preflight
+    from isocert.jobs.preflight import preflight
 
     _run(lambda: preflight(loaded, gammas=gammas, duration_s=duration, seed=seed))
     _print_startup_warnings(loaded)
@@ -488,7 +489,7 @@ def simulate(
     result = _run(
         lambda: _simulate_with_progress(loaded, gammas, solver, seed, duration, len(plan), cache)
     )
-    from isocert.provenance import provenance
+    from isocert.evidence.provenance import provenance
 
     meta = _meta(ctx, gamma=gammas) | {"provenance": provenance(loaded)}
     # The verdict of THIS run, from its results in memory (never re-read from --out).
@@ -509,7 +510,7 @@ def simulate(
 
 def _check_out(out: Path) -> None:
     """Refuse an --out that cannot be replaced before spending minutes simulating."""
-    from isocert.outputs import check_writable
+    from isocert.evidence.outputs import check_writable
 
     check_writable(out)
 
@@ -580,7 +581,7 @@ def _simulate_with_progress(
 ) -> Any:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from isocert.simulate import simulate_cell
+    from isocert.jobs.simulate import simulate_cell
 
     with Progress(
         TextColumn("[bold]{task.description}"),
@@ -701,11 +702,11 @@ def certify(
     feasibility figures and checks every covering inside S. Exit code 0 if no sampled state
     is uncertified at the human bound, 1 otherwise, 2 on bad input.
     """
-    from isocert.build import load_cell
-    from isocert.certify import certify as run_certify
-    from isocert.certify_brake import human_bound as make_bound
     from isocert.errors import CellError
     from isocert.files import atomic_write
+    from isocert.jobs.certify import certify as run_certify
+    from isocert.jobs.certify_brake import human_bound as make_bound
+    from isocert.model.build import load_cell
 
     _check_args(seed=seed, out=out)
     if criterion not in ("contact", "safe_set"):
@@ -726,7 +727,7 @@ def certify(
             criterion=criterion,  # type: ignore[arg-type]
         )
     )
-    from isocert.provenance import provenance
+    from isocert.evidence.provenance import provenance
 
     data = result.to_json() | {"provenance": provenance(loaded)}
     out = out or _default_out(cell)
@@ -850,9 +851,9 @@ def stress(
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-    from isocert.build import load_cell
-    from isocert.stress import stress as run_stress
-    from isocert.stress import write_stress
+    from isocert.jobs.stress import stress as run_stress
+    from isocert.jobs.stress import write_stress
+    from isocert.model.build import load_cell
 
     if executor not in ("local", "dask"):
         _error(f"--executor {executor}: use local or dask")
@@ -860,7 +861,7 @@ def stress(
     _check_args(seed=seed, duration=duration, out=out)
     loaded = _run(lambda: load_cell(cell))
     if duration is not None:
-        from isocert.preflight import check_steps
+        from isocert.jobs.preflight import check_steps
 
         _run(lambda: check_steps(loaded, duration, duration, 1))
     with Progress(
@@ -882,14 +883,14 @@ def stress(
         if target_probability is None:
             result = _run(lambda: run_stress(loaded, samples=samples, **common))
         else:
-            from isocert.stress_stats import stress_until
+            from isocert.evidence.stress_stats import stress_until
 
             p = target_probability
             result, reached = _run(
                 lambda: stress_until(loaded, p, max_samples=max_samples, **common)
             )
             meta = {"target": reached.to_json()}
-    from isocert.stress_stats import violation_summary
+    from isocert.evidence.stress_stats import violation_summary
 
     console.print(violation_summary(result)["violation_sentence"], highlight=False)
     if meta:
@@ -900,12 +901,12 @@ def stress(
             f"cap {t['max_samples']})",
             highlight=False,
         )
-    from isocert.verdict import stress_checks, verdict_of
+    from isocert.evidence.verdict import stress_checks, verdict_of
 
     out = out or _default_out(cell)
     # The verdict of THIS stress run, from its results in memory.
     verdict = verdict_of(stress_checks(result.to_json()))
-    from isocert.provenance import provenance
+    from isocert.evidence.provenance import provenance
 
     meta = meta | {"provenance": provenance(loaded)}
     _run(
@@ -926,7 +927,7 @@ def _add_to_folder(out: Path, cell: Any, command: str, write_own: Callable[[Path
     """Add a command's files to the results folder ``out`` (created if absent), as a new
     whole set: the folder must be of the same cell; its report and junit.xml are
     re-rendered so that they include the new files."""
-    from isocert.outputs import OutputError, read_manifest, sha256_file, verify
+    from isocert.evidence.outputs import OutputError, read_manifest, sha256_file, verify
     from isocert.report.render import folder_verdict
 
     previous = read_manifest(out) if out.is_dir() else None
@@ -1102,16 +1103,16 @@ def sensitivity(
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-    from isocert.build import load_cell
     from isocert.files import atomic_write
-    from isocert.report.figures_sensitivity import write_sensitivity_figure
-    from isocert.sensitivity import (
+    from isocert.jobs.sensitivity import (
         DEFAULT_LATENCIES_S,
         DEFAULT_NOISES_M,
         DEFAULT_RATES_HZ,
         grid,
     )
-    from isocert.sensitivity import sensitivity as run_sensitivity
+    from isocert.jobs.sensitivity import sensitivity as run_sensitivity
+    from isocert.model.build import load_cell
+    from isocert.report.figures_sensitivity import write_sensitivity_figure
 
     _check_args(seed=seed, out=out)
     loaded = _run(lambda: load_cell(cell))
@@ -1169,12 +1170,12 @@ def sensitivity(
     raise typer.Exit(code)
 
 
-from isocert.compare_cmd import register as _register_compare  # noqa: E402
+from isocert.commands.compare_cmd import register as _register_compare  # noqa: E402
 
 _register_compare(app)
 
 # Commands in their own modules (each registers itself with a few lines).
-from isocert.motion_cmd import register as _register_motion  # noqa: E402
+from isocert.commands.motion_cmd import register as _register_motion  # noqa: E402
 
 _register_motion(app)
 

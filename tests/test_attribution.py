@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import yaml
 
-from isocert.build import load_cell
-from isocert.checks import ATTRIBUTION_FRACTION, attribute
-from isocert.covering import CoveringCache
-from isocert.loop import KinematicPlant
-from isocert.scenario import human_motion
-from isocert.simulate import simulate_cell
-from isocert.stress import StressSettings, draw_variants
+from isocert.evidence.checks import ATTRIBUTION_FRACTION, attribute
+from isocert.jobs.simulate import simulate_cell
+from isocert.jobs.stress import StressSettings, draw_variants
+from isocert.model.build import load_cell
+from isocert.safety.covering import CoveringCache
+from isocert.sim.loop import KinematicPlant
+from isocert.sim.scenario import human_motion
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -103,7 +103,7 @@ def test_stress_draws_inside_the_bound_and_never_start_in_contact(beyond: bool) 
     )
     from dataclasses import replace
 
-    from isocert.cell import parse_cell
+    from isocert.model.cell import parse_cell
 
     for seed, _, variant in variants:
         v = replace(cell, spec=parse_cell(variant, str(cell.path)))
@@ -118,7 +118,7 @@ def test_stress_draws_inside_the_bound_and_never_start_in_contact(beyond: bool) 
 def test_time_series_carry_both_components_and_they_add_up(tmp_path: Path) -> None:
     import csv
 
-    from isocert.simulate import write_results
+    from isocert.jobs.simulate import write_results
 
     data = yaml.safe_load((REPO / "cells" / "ur5_paper.yaml").read_text())
     data["robot"]["urdf"] = str(REPO / "cells" / "robots" / "ur5.urdf")

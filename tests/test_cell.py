@@ -22,9 +22,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from isocert.build import Cell, load_cell
-from isocert.cell import CellSpec, cell_json_schema, parse_cell, read_yaml
 from isocert.errors import CellError, IsocertError
+from isocert.model.build import Cell, load_cell
+from isocert.model.cell import CellSpec, cell_json_schema, parse_cell, read_yaml
 
 REPO = Path(__file__).resolve().parents[1]
 BUNDLED = REPO / "cells" / "ur5_paper.yaml"
@@ -628,7 +628,7 @@ def test_read_yaml_refuses_what_is_not_a_regular_file(tmp_path: Path) -> None:
 
 
 def test_read_yaml_refuses_a_huge_file(tmp_path: Path) -> None:
-    from isocert.yamlio import MAX_CELL_BYTES
+    from isocert.model.yamlio import MAX_CELL_BYTES
 
     path = tmp_path / "big.yaml"
     path.write_text("a: 1\n" + "#" * MAX_CELL_BYTES + "\n", encoding="utf-8")
@@ -685,7 +685,7 @@ def test_read_yaml_merge_keys_do_not_hide_duplicates(tmp_path: Path) -> None:
 
 
 def test_safe_names() -> None:
-    from isocert.cell import is_safe_name
+    from isocert.model.cell import is_safe_name
 
     for good in ("arm", "ur5-paper", "tool0", "a.b_c-1", "_x", "9" * 64):
         assert is_safe_name(good), good

@@ -19,14 +19,16 @@ import pytest
 import yaml
 from scipy.optimize import linprog
 
-from isocert.build import Cell, load_cell
-from isocert.certify import (
+from isocert.errors import CellError, ModelError
+from isocert.evidence.certify_checks import closed_loop_checks
+from isocert.evidence.verdict import _check, certificate_checks
+from isocert.jobs.certify import (
     Certificate,
     Configurations,
     certify,
     nominal_configurations,
 )
-from isocert.certify_brake import (
+from isocert.jobs.certify_brake import (
     BrakeState,
     HumanBound,
     brake_rollout,
@@ -36,12 +38,10 @@ from isocert.certify_brake import (
     human_bound,
     qp_feasible,
 )
-from isocert.certify_checks import closed_loop_checks
-from isocert.covering import CoveringCache
-from isocert.errors import CellError, ModelError
-from isocert.safeset import make_safe_set
-from isocert.scenario import make_filter
-from isocert.verdict import _check, certificate_checks
+from isocert.model.build import Cell, load_cell
+from isocert.safety.covering import CoveringCache
+from isocert.safety.safeset import make_safe_set
+from isocert.sim.scenario import make_filter
 
 CELLS = Path(__file__).resolve().parents[1] / "cells"
 # The closed loop is tested below, at its own sizes; the ZCBF-only tests leave it out.
@@ -524,7 +524,7 @@ def test_human_bound_of_the_cells_motion(paper: Cell) -> None:
 
 
 def test_cell_keys_have_documented_defaults() -> None:
-    from isocert.cell import HumanSpec, cell_json_schema
+    from isocert.model.cell import HumanSpec, cell_json_schema
 
     spec = HumanSpec.model_validate({"regions": [{"id": "arm"}]})
     assert spec.max_speed == 2.0 and spec.max_acceleration == 10.0

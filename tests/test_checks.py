@@ -16,7 +16,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from isocert.checks import (
+from isocert.errors import ModelError
+from isocert.evidence.checks import (
     IMPLAUSIBLE_HUMAN_SPEED_M_S,
     LINK,
     SUSTAINED_CONTACT_S,
@@ -34,9 +35,8 @@ from isocert.checks import (
     task_progress,
     waypoint_tolerance,
 )
-from isocert.errors import ModelError
 from isocert.human.motion import GapReport, HumanSamples
-from isocert.loop import RunLog, _empty_log
+from isocert.sim.loop import RunLog, _empty_log
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "cells" / "ur5_paper.yaml"
@@ -185,9 +185,9 @@ def test_region_outcome_counts_link_contacts_and_names_the_worst_part() -> None:
 
 @pytest.fixture(scope="module")
 def safety():  # type: ignore[no-untyped-def]
-    from isocert.build import load_cell
-    from isocert.covering import CoveringCache
-    from isocert.scenario import make_filter
+    from isocert.model.build import load_cell
+    from isocert.safety.covering import CoveringCache
+    from isocert.sim.scenario import make_filter
 
     cell = load_cell(PAPER)
     return make_filter(

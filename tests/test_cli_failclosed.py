@@ -273,7 +273,7 @@ def test_a_robot_that_cannot_move_is_incomplete(tmp_path: Path) -> None:
 
 
 def test_an_interrupted_staged_write_leaves_the_old_folder_byte_identical(tmp_path: Path) -> None:
-    from isocert.outputs import staged, write_manifest
+    from isocert.evidence.outputs import staged, write_manifest
 
     out = tmp_path / "out"
     with staged(out) as stage:
@@ -295,7 +295,7 @@ def test_an_interrupted_staged_write_leaves_the_old_folder_byte_identical(tmp_pa
 def test_an_interrupted_simulate_leaves_the_old_folder_byte_identical(
     fail_run: tuple[Result, Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import isocert.simulate as simulate_module
+    import isocert.jobs.simulate as simulate_module
 
     _, written, _ = fail_run
     out = tmp_path / "out"

@@ -501,7 +501,7 @@ def test_a_valid_path_with_emoji_codes_is_printed_verbatim(tmp_path: Path) -> No
 
 
 def test_error_messages_are_capped() -> None:
-    from isocert.cli_args import MAX_MESSAGE_CHARS, printable
+    from isocert.commands.cli_args import MAX_MESSAGE_CHARS, printable
 
     text = printable("e" * 10_000 + "\x1b")
     assert text.startswith("e" * MAX_MESSAGE_CHARS + "…")

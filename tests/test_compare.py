@@ -11,8 +11,8 @@ import yaml
 from typer.testing import CliRunner
 
 from isocert.cli import app
-from isocert.compare import Comparison, compare
 from isocert.errors import CellError
+from isocert.jobs.compare import Comparison, compare
 from isocert.report.comparison import comparison_junit, markdown_table, write_comparison
 
 REPO = Path(__file__).resolve().parents[1]

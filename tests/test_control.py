@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from isocert.control import (
+from isocert.errors import ModelError
+from isocert.sim.control import (
     KD_TABLE_I,
     KP_TABLE_I,
     CartesianTrajectory,
@@ -20,7 +21,6 @@ from isocert.control import (
     joint_trajectory,
     nominal_acceleration,
 )
-from isocert.errors import ModelError
 
 PROFILES: tuple[Profile, ...] = ("minimum_jerk", "trapezoidal")
 # Open path (a return segment is added) with a long, a short and a diagonal segment.

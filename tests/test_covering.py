@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isocert import covering as covmod
-from isocert.covering import (
+from isocert.errors import ModelError
+from isocert.safety import covering as covmod
+from isocert.safety.covering import (
     Covering,
     CoveringCache,
     Shape,
@@ -22,8 +23,7 @@ from isocert.covering import (
     outside_points,
     params_key,
 )
-from isocert.errors import ModelError
-from isocert.safeset import SafeSetParams, braking_bound, in_safe_set, make_safe_set
+from isocert.safety.safeset import SafeSetParams, braking_bound, in_safe_set, make_safe_set
 
 V_MAX, A_MAX = 1.5, 30.0
 CACHES = {20: CoveringCache(20), 100: CoveringCache(100)}
@@ -99,7 +99,7 @@ def test_coverage_measure_matches_monte_carlo() -> None:
     mc = (hit & inside).sum() / inside.sum()
     assert coverage(cov, p) == pytest.approx(mc, abs=2e-3)
     # A covering of one small ellipse covers its own share: area(E) / area(S).
-    from isocert.safeset import safe_set_area
+    from isocert.safety.safeset import safe_set_area
 
     one = make_covering([0.03], [0.0], [0.01], [0.5])
     assert coverage(one, p) == pytest.approx(math.pi * 0.01 * 0.5 / safe_set_area(p), rel=1e-3)
@@ -276,7 +276,7 @@ def test_outside_points_catches_an_ellipse_that_leaves_s() -> None:
 
 
 def test_real_edges_are_inside_and_a_hair_past_them_is_outside() -> None:
-    from isocert.covering import _outside_real_edges
+    from isocert.safety.covering import _outside_real_edges
 
     p = make_safe_set(0.25, 0.5, 1.0)  # B(0.125) = min(0.5, sqrt(2 * 1 * 0.125)) = 0.5
     d = np.array([0.0, -1e-12, 0.125, 0.125])

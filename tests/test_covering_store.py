@@ -12,8 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from isocert.cli import app
-from isocert.covering import CoveringCache
-from isocert.safeset import make_safe_set
+from isocert.safety.covering import CoveringCache
+from isocert.safety.safeset import make_safe_set
 
 N = 8
 

@@ -18,7 +18,7 @@ import yaml
 from typer.testing import CliRunner
 
 from isocert.cli import app
-from isocert.verdict import FAMILIES, decide, family_results
+from isocert.evidence.verdict import FAMILIES, decide, family_results
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "cells" / "ur5_paper.yaml"
@@ -193,7 +193,7 @@ def test_family_results_from_verdict() -> None:
 
 
 def test_overrides_are_compared_with_the_table() -> None:
-    from isocert.regions import region_limits
+    from isocert.model.regions import region_limits
 
     loose = region_limits(
         "arm", "lower_arms_and_wrist_joints", contact="transient", robot_mass_kg=10.0,
@@ -223,7 +223,7 @@ def test_overrides_are_compared_with_the_table() -> None:
 
 
 def _loose_limits(justification: str | None = None) -> dict[str, Any]:
-    from isocert.regions import region_limits
+    from isocert.model.regions import region_limits
 
     lim = region_limits(
         "arm", "lower_arms_and_wrist_joints", contact="transient", robot_mass_kg=10.0,
@@ -233,7 +233,7 @@ def _loose_limits(justification: str | None = None) -> dict[str, Any]:
 
 
 def test_an_override_above_the_standard_is_flagged_and_strict_fails_it() -> None:
-    from isocert.verdict import override_checks
+    from isocert.evidence.verdict import override_checks
 
     (c,) = override_checks([_loose_limits()])
     assert (c.passed, c.warning, c.outcome) == (True, True, "pass")
@@ -252,9 +252,9 @@ LIMITS_TABLE = {"id": "arm", "overrides": [], "justification": None}
 
 
 def test_flagged_override_reaches_page1_and_junit(tmp_path: Path) -> None:
+    from isocert.evidence.verdict import override_checks, verdict_of
     from isocert.report.junit import junit_xml
     from isocert.report.render import FolderData, render_html
-    from isocert.verdict import override_checks, verdict_of
 
     limits = [_loose_limits()]
     v = verdict_of(override_checks(limits))
@@ -291,7 +291,7 @@ def test_flagged_override_reaches_page1_and_junit(tmp_path: Path) -> None:
 
 
 def test_cell_justification_is_read_and_paper_cell_has_no_flag(tmp_path: Path) -> None:
-    from isocert.build import load_cell
+    from isocert.model.build import load_cell
 
     paper = load_cell(PAPER)
     assert [r.limits.above_standard for r in paper.regions] == [()]
@@ -341,7 +341,7 @@ def test_pressure_binds_with_the_table_force_at_0697_m_s(tmp_path: Path) -> None
     assert arm["v_pfl_m_s"] == pytest.approx(v_p, rel=1e-12)
     assert arm["e_max_J"] == pytest.approx(180.0**2 / (2 * k), rel=1e-12)  # 0.405 J
     # The region-limits check recomputes the pressure-bound numbers and agrees.
-    from isocert.verdict import limit_checks
+    from isocert.evidence.verdict import limit_checks
 
     (c,) = limit_checks([arm])
     assert c.passed and "pressure-bound" in c.message
@@ -471,7 +471,7 @@ def test_energy_figure_draws_e_max_and_half_mu_v_squared() -> None:
 
 
 def test_numbers_in_sentences_are_not_in_exponent_form() -> None:
-    from isocert.verdict import _g
+    from isocert.evidence.verdict import _g
 
     assert [_g(1000.0), _g(1234.5), _g(60.0), _g(0.0045)] == ["1000", "1234", "60", "0.0045"]
 
@@ -573,7 +573,7 @@ def test_importing_the_simulator_prints_no_pybullet_banner() -> None:
     import subprocess
     import sys
 
-    code = "import isocert.sim"
+    code = "import isocert.sim.world"
     proc = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=REPO
     )

@@ -1,4 +1,4 @@
-"""The compiled hot path (isocert.fastpath) against the NumPy reference (isocert.filter).
+"""The compiled hot path (isocert.safety.fastpath) against the NumPy reference (safety.filter).
 
 Both paths run on the same states with the same covering cache; every field of every
 FilterResult must agree to 1e-9 (relative to max(1, |value|)), flags and reasons exactly, and
@@ -16,14 +16,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from isocert import fastkernels as fk
-from isocert.build import Cell, load_cell
-from isocert.covering import CoveringCache, params_key
 from isocert.errors import ModelError
-from isocert.filter import FilterResult, FilterSettings, PairSpec, SafetyFilter
-from isocert.loop import KinematicPlant
-from isocert.qp import make_backend
-from isocert.simulate import simulate_cell
+from isocert.jobs.simulate import simulate_cell
+from isocert.model.build import Cell, load_cell
+from isocert.safety import fastkernels as fk
+from isocert.safety.covering import CoveringCache, params_key
+from isocert.safety.filter import FilterResult, FilterSettings, PairSpec, SafetyFilter
+from isocert.safety.qp import make_backend
+from isocert.sim.loop import KinematicPlant
 
 CELLS = Path(__file__).resolve().parents[1] / "cells"
 UR5_POINTS = ["tool0", "wrist_3_link", "wrist_2_link", "wrist_1_link", "forearm_link"]
@@ -166,7 +166,7 @@ def test_coincident_centres_and_pair_bounds(cell: Cell, cache: CoveringCache) ->
 def test_compiled_grid_rounding_equals_the_covering_grid() -> None:
     """_down / _up (the key's conservative rounding) give covering's indices bit for bit,
     across the grid and next to its points; outside the compiled table _up says so."""
-    from isocert import covering
+    from isocert.safety import covering
 
     rng = np.random.default_rng(3)
     ratios = np.concatenate(

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isocert.build import Cell, load_cell
-from isocert.covering import CoveringCache
-from isocert.qp import INACTIVE, CvxpyBackend, DaqpBackend, QpProblem, make_backend
-from isocert.scenario import make_filter
+from isocert.model.build import Cell, load_cell
+from isocert.safety.covering import CoveringCache
+from isocert.safety.qp import INACTIVE, CvxpyBackend, DaqpBackend, QpProblem, make_backend
+from isocert.sim.scenario import make_filter
 
 CELLS = Path(__file__).resolve().parents[1] / "cells"
 

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import yaml
 
-from isocert.build import load_cell
 from isocert.errors import CellError, ModelError
 from isocert.human.c3d import add_virtual_markers, read_c3d
 from isocert.human.recorded import RecordedTake, map_segments, read_vicon_csv
-from isocert.loop import KinematicPlant
+from isocert.jobs.simulate import simulate_cell
+from isocert.model.build import load_cell
 from isocert.report.render import results_schema
-from isocert.simulate import simulate_cell
+from isocert.sim.loop import KinematicPlant
 
 HERE = Path(__file__).resolve().parent
 HANDOVER_CELL = HERE / "data" / "cells" / "vicon_handover.yaml"

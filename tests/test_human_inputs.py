@@ -10,8 +10,6 @@ import numpy as np
 import pytest
 import yaml
 
-from isocert.build import load_cell
-from isocert.cell import parse_cell
 from isocert.errors import CellError, ModelError
 from isocert.human import plausibility as plaus
 from isocert.human import source_file
@@ -23,7 +21,9 @@ from isocert.human.recorded import (
     read_generic_csv,
     read_vicon_csv,
 )
-from isocert.scenario import motion_source
+from isocert.model.build import load_cell
+from isocert.model.cell import parse_cell
+from isocert.sim.scenario import motion_source
 
 HERE = Path(__file__).resolve().parent
 HANDOVER_CELL = HERE / "data" / "cells" / "vicon_handover.yaml"

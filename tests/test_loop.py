@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 import yaml
 
-from isocert.build import load_cell
-from isocert.checks import safe_set_violations
-from isocert.loop import KinematicPlant
-from isocert.scenario import make_filter
-from isocert.simulate import SimulationResult, simulate_cell
+from isocert.evidence.checks import safe_set_violations
+from isocert.jobs.simulate import SimulationResult, simulate_cell
+from isocert.model.build import load_cell
+from isocert.sim.loop import KinematicPlant
+from isocert.sim.scenario import make_filter
 
 REPO = Path(__file__).resolve().parents[1]
 PATH_MIDDLE = [0.49, -0.12, 0.43]  # m, halfway along the paper cell's tool path

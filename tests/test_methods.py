@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 import yaml
 
-from isocert.build import load_cell
-from isocert.cell import MethodName
 from isocert.errors import CellError
-from isocert.loop import KinematicPlant
+from isocert.evidence.verdict import BASELINES as VERDICT_BASELINES
+from isocert.jobs.simulate import SimulationResult, planned_runs, simulate_cell
 from isocert.methods import BASELINES, METHODS, make_method, takes_gamma
 from isocert.methods.pfl_conservative import PflSpeedCap, PflTimeScaled
 from isocert.methods.ssm import Ssm, protective_distance, speed_fraction, stopping_time
-from isocert.scenario import build_reference, task_frame_index
-from isocert.simulate import SimulationResult, planned_runs, simulate_cell
-from isocert.verdict import BASELINES as VERDICT_BASELINES
+from isocert.model.build import load_cell
+from isocert.model.cell import MethodName
+from isocert.sim.loop import KinematicPlant
+from isocert.sim.scenario import build_reference, task_frame_index
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = REPO / "cells" / "scenarios"

@@ -11,9 +11,9 @@ import numpy as np
 import pybullet_data
 import pytest
 
-from isocert.build import load_cell
 from isocert.errors import CellError, ModelError
-from isocert.model_spheres import (
+from isocert.model.build import load_cell
+from isocert.model.spheres import (
     PRISM_SIDES,
     build_sphere_model,
     chain_spheres,

@@ -7,10 +7,10 @@ from pathlib import Path
 import yaml
 from typer.testing import CliRunner
 
-from isocert.build import load_cell
 from isocert.cli import app
-from isocert.loop import KinematicPlant
-from isocert.simulate import simulate_cell
+from isocert.jobs.simulate import simulate_cell
+from isocert.model.build import load_cell
+from isocert.sim.loop import KinematicPlant
 
 HERE = Path(__file__).resolve().parent
 HANDOVER_CELL = HERE / "data" / "cells" / "vicon_handover.yaml"

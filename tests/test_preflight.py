@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 from test_cell import BUNDLED, bundled, write_cell
 
-from isocert.build import load_cell
 from isocert.errors import CellError
-from isocert.preflight import MAX_STEPS_PER_RUN, estimated_log_bytes, preflight
-from isocert.scenario import build_reference, task_frame_index
-from isocert.simulate import simulate_cell
+from isocert.jobs.preflight import MAX_STEPS_PER_RUN, estimated_log_bytes, preflight
+from isocert.jobs.simulate import simulate_cell
+from isocert.model.build import load_cell
+from isocert.sim.scenario import build_reference, task_frame_index
 
 
 def test_preflight_of_the_bundled_cell() -> None:

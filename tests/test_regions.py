@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from isocert.errors import ModelError
-from isocert.regions import (
+from isocert.model.regions import (
     limits_with_robot_mass,
     load_body_regions,
     max_energy,

@@ -23,6 +23,7 @@ import pytest
 from pypdf import PdfReader
 
 from isocert.errors import IsocertError
+from isocert.evidence.verdict import FAMILIES, OPTIONAL_FAMILIES, Verdict, decide, verdict_of
 from isocert.report import render
 from isocert.report.figures_runs import PairSeries, figure_paths_3d, phase_states, series_from_table
 from isocert.report.junit import junit_xml, write_junit
@@ -34,7 +35,6 @@ from isocert.report.render import (
     render_report,
     results_schema,
 )
-from isocert.verdict import FAMILIES, OPTIONAL_FAMILIES, Verdict, decide, verdict_of
 
 SECTIONS = (
     "verdict",
@@ -57,10 +57,10 @@ A4_PT = (595.28, 841.89)
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory: pytest.TempPathFactory, cells_dir: Path) -> Path:
-    from isocert.analysis import analyze_cell, write_analysis
-    from isocert.build import load_cell
-    from isocert.covering import CoveringCache
-    from isocert.simulate import simulate_cell, write_results
+    from isocert.jobs.analysis import analyze_cell, write_analysis
+    from isocert.jobs.simulate import simulate_cell, write_results
+    from isocert.model.build import load_cell
+    from isocert.safety.covering import CoveringCache
 
     out = tmp_path_factory.mktemp("results")
     cell = load_cell(cells_dir / "ur5_paper.yaml")
@@ -616,9 +616,9 @@ def test_verdict_json_round_trips(tmp_path: Path) -> None:
 @pytest.fixture(scope="module")
 def extras(tmp_path_factory: pytest.TempPathFactory, folder: Path, cells_dir: Path) -> Path:
     """The results folder with certificate.json and stress.json (+ stress's junit.xml)."""
-    from isocert.build import load_cell
-    from isocert.certify import certify
-    from isocert.stress import stress, write_stress
+    from isocert.jobs.certify import certify
+    from isocert.jobs.stress import stress, write_stress
+    from isocert.model.build import load_cell
 
     out = tmp_path_factory.mktemp("extras")
     shutil.copytree(folder, out, dirs_exist_ok=True)

@@ -1,4 +1,4 @@
-"""Tests of isocert.robot: reference FK, finite-difference derivatives, masses, errors."""
+"""Tests of isocert.model.robot: reference FK, finite-difference derivatives, masses, errors."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pybullet_data
 import pytest
 
 from isocert.errors import ModelError
-from isocert.robot import RobotModel, resolve_urdf_path
+from isocert.model.robot import RobotModel, resolve_urdf_path
 
 REPO = Path(__file__).resolve().parents[1]
 UR5 = REPO / "cells" / "robots" / "ur5.urdf"

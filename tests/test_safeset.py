@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 
 from isocert.errors import ModelError
-from isocert.safeset import (
+from isocert.safety.safeset import (
     A_FLOOR,
     D_MAX_FACTOR,
     W_FLOOR,

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isocert.build import load_cell
 from isocert.human import HumanSamples, samples
 from isocert.human.estimate import kalman_filter, prediction_bound, track
-from isocert.scenario import motion_source
+from isocert.model.build import load_cell
+from isocert.sim.scenario import motion_source
 
 DATA = Path(__file__).parent / "data" / "cells"
 CELLS = Path(__file__).resolve().parents[1] / "cells"
@@ -89,9 +89,9 @@ def test_the_widened_controller_is_the_same_on_both_hot_paths(
 ) -> None:
     """The bound changes the radii every step: the compiled step must see the same radii
     as the NumPy reference (a shared array once made them grow step after step)."""
-    from isocert.covering import CoveringCache
-    from isocert.loop import KinematicPlant
-    from isocert.simulate import simulate_cell
+    from isocert.jobs.simulate import simulate_cell
+    from isocert.safety.covering import CoveringCache
+    from isocert.sim.loop import KinematicPlant
 
     cell = load_cell(_camera_cell(tmp_path))
     cache = CoveringCache(cell.spec.safety.ellipses)
@@ -112,9 +112,9 @@ def test_the_widened_controller_is_the_same_on_both_hot_paths(
 def test_the_bound_keeps_the_filter_farther_from_the_estimate(tmp_path: Path) -> None:
     """With the bound the controller keeps the estimated person farther away than
     without it, by at least the smallest bound over the active steps."""
-    from isocert.covering import CoveringCache
-    from isocert.loop import KinematicPlant
-    from isocert.simulate import simulate_cell
+    from isocert.jobs.simulate import simulate_cell
+    from isocert.safety.covering import CoveringCache
+    from isocert.sim.loop import KinematicPlant
 
     closest = {}
     for bound in (False, True):

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from isocert.cli import app
 from isocert.errors import ModelError
-from isocert.sensitivity import SensingPoint, SensingRun, SensitivityResult, grid
+from isocert.jobs.sensitivity import SensingPoint, SensingRun, SensitivityResult, grid
 
 CELLS = Path(__file__).resolve().parents[1] / "cells"
 

@@ -12,20 +12,20 @@ import pybullet_data
 import pytest
 import yaml
 
-from isocert.build import Cell, load_cell
-from isocert.covering import CoveringCache
 from isocert.errors import ModelError
-from isocert.loop import HumanTrack, KinematicPlant, RunSpec, run
 from isocert.methods.zcbf import Zcbf
-from isocert.robot import RobotModel
-from isocert.scenario import (
+from isocert.model.build import Cell, load_cell
+from isocert.model.robot import RobotModel
+from isocert.safety.covering import CoveringCache
+from isocert.sim.loop import HumanTrack, KinematicPlant, RunSpec, run
+from isocert.sim.scenario import (
     build_reference,
     human_motion,
     human_track,
     make_filter,
     task_frame_index,
 )
-from isocert.sim import (
+from isocert.sim.world import (
     DEFAULT_MOTOR_FORCE,
     DynamicPlant,
     PyBulletWorld,

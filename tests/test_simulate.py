@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isocert.build import load_cell
-from isocert.checks import safe_set_violations
-from isocert.filter import SafetyFilter
-from isocert.loop import RunLog
-from isocert.safeset import in_safe_set
-from isocert.scenario import make_filter
-from isocert.simulate import SimulationResult, simulate_cell, write_results
+from isocert.evidence.checks import safe_set_violations
+from isocert.jobs.simulate import SimulationResult, simulate_cell, write_results
+from isocert.model.build import load_cell
+from isocert.safety.filter import SafetyFilter
+from isocert.safety.safeset import in_safe_set
+from isocert.sim.loop import RunLog
+from isocert.sim.scenario import make_filter
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"

@@ -10,9 +10,9 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from isocert.build import load_cell
 from isocert.cli import app
-from isocert.startup import START_POSE_TOLERANCE_M, start_pose_offset_m, startup_warnings
+from isocert.jobs.startup import START_POSE_TOLERANCE_M, start_pose_offset_m, startup_warnings
+from isocert.model.build import load_cell
 
 REPO = Path(__file__).resolve().parents[1]
 PANDA = REPO / "cells" / "panda_pick_place.yaml"

@@ -12,11 +12,9 @@ import numpy as np
 import pytest
 import yaml
 
-from isocert.build import Cell, load_cell
 from isocert.errors import ModelError
-from isocert.loop import KinematicPlant
-from isocert.simulate import simulate_cell
-from isocert.stress import (
+from isocert.jobs.simulate import simulate_cell
+from isocert.jobs.stress import (
     RegionSummary,
     StressResult,
     StressSettings,
@@ -26,6 +24,8 @@ from isocert.stress import (
     stress_junit,
     write_stress,
 )
+from isocert.model.build import Cell, load_cell
+from isocert.sim.loop import KinematicPlant
 
 CELLS = Path(__file__).resolve().parents[1] / "cells"
 HANDOVER = (
@@ -206,7 +206,7 @@ def test_clopper_pearson_bound_is_exact() -> None:
     with probability 5 % exactly (scipy's binomial CDF, not the beta quantile used)."""
     from scipy.stats import binom
 
-    from isocert.stress_stats import clopper_pearson_upper, samples_for
+    from isocert.evidence.stress_stats import clopper_pearson_upper, samples_for
 
     for n in (1, 20, 59, 300):
         assert clopper_pearson_upper(0, n) == pytest.approx(1.0 - 0.05 ** (1.0 / n), rel=1e-12)
@@ -226,7 +226,7 @@ def test_clopper_pearson_bound_is_exact() -> None:
 
 
 def test_stress_json_carries_the_violation_bound(local_two: StressResult) -> None:
-    from isocert.stress_stats import clopper_pearson_upper
+    from isocert.evidence.stress_stats import clopper_pearson_upper
 
     data = local_two.to_json(timings=False)
     # judged: the samples inside the paper cell's declared person (0.41 m/s, 0.65 m/s^2);
@@ -253,7 +253,7 @@ def test_stress_json_carries_the_violation_bound(local_two: StressResult) -> Non
 def test_target_probability_runs_until_the_bound_or_a_violation(paper: Cell) -> None:
     """Target 50 %: 0 violations in 5 runs give 45 %, so 5 runs are needed; the batches are
     exactly the first samples of one run with the same seed."""
-    from isocert.stress_stats import stress_until
+    from isocert.evidence.stress_stats import stress_until
 
     kw = {"seed": 11, "duration_s": 0.3, "workers": 1, "timeout_s": 240.0, "takes": []}
     merged, how = stress_until(paper, 0.5, max_samples=5, batch=2, **kw)  # type: ignore[arg-type]

@@ -16,10 +16,10 @@ import pytest
 from test_cell import UR5_URDF, bundled, write_cell
 from test_cli_input import assert_bad_input, run
 
-import isocert.robot as robot_module
-from isocert.build import load_cell
+import isocert.model.robot as robot_module
 from isocert.errors import CellError, ModelError, UrdfError
-from isocert.robot import RobotModel, resolve_urdf_path
+from isocert.model.build import load_cell
+from isocert.model.robot import RobotModel, resolve_urdf_path
 
 UPPER_ARM_MASS = '<mass value="8.393"/>'
 

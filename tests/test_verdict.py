@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from isocert.verdict import (
+from isocert.evidence.verdict import (
     EXIT_BAD_INPUT,
     EXIT_FAIL,
     EXIT_INCOMPLETE,

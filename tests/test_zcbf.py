@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isocert.robot import RobotModel
-from isocert.zcbf import (
+from isocert.model.robot import RobotModel
+from isocert.safety.zcbf import (
     RHO_MIN,
     BarrierTerms,
     PairGeometry,

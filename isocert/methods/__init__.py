@@ -1,7 +1,7 @@
 """Methods a cell is run with: one module per method, one registry (``METHODS``).
 
 Adding a method: a module with a class implementing :class:`isocert.methods.base.Method`, one
-line in ``METHODS`` and its name in ``isocert.cell.MethodName``. The loop, ``simulate`` and
+line in ``METHODS`` and its name in ``isocert.model.cell.MethodName``. The loop, ``simulate`` and
 ``compare`` know methods only through the protocol.
 """
 
@@ -10,12 +10,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from isocert.build import Cell
 from isocert.methods.base import Method, MethodRun, NotApplicableError, Outcome, StepState
 from isocert.methods.nominal import Nominal
 from isocert.methods.pfl_conservative import PflSpeedCap, PflTimeScaled
 from isocert.methods.ssm import Ssm
 from isocert.methods.zcbf import Zcbf
+from isocert.model.build import Cell
 
 __all__ = [
     "BASELINES",

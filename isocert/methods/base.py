@@ -1,7 +1,7 @@
 """The Method protocol: what the control loop asks of a method, step by step.
 
 A *method* is what a cell is compared against (docs/method.md section 9): the unfiltered task, the
-ZCBF filter, and today's practice (PFL speed cap, SSM). The loop (``isocert.loop.run``) knows
+ZCBF filter, and today's practice (PFL speed cap, SSM). The loop (``isocert.sim.loop.run``) knows
 no method by name. Each step it asks the method's per-run controller (``MethodRun``):
 
 1. ``reference(step)``: the reference state to track and the rate d tau/dt in [0, 1] at which
@@ -25,13 +25,13 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from isocert.control import Reference, RefState
 from isocert.errors import ModelError
-from isocert.robot import PointKinematics
+from isocert.model.robot import PointKinematics
+from isocert.sim.control import Reference, RefState
 
 if TYPE_CHECKING:  # the loop imports this module; these are only annotations
-    from isocert.filter import SafetyFilter
-    from isocert.loop import HumanTrack, RunLog
+    from isocert.safety.filter import SafetyFilter
+    from isocert.sim.loop import HumanTrack, RunLog
 
 FloatArray = NDArray[np.float64]
 
@@ -96,7 +96,7 @@ class Outcome:
         v_pfl_m_s: v_PFL of the worst region (or the strictest region without contact).
         log: the run's log (methods read their own series from it).
         longest_contact_s, sustained_contacts: the longest contact [s] and how many lasted
-            longer than ``isocert.checks.SUSTAINED_CONTACT_S`` (quasi-static).
+            longer than ``isocert.evidence.checks.SUSTAINED_CONTACT_S`` (quasi-static).
         geometric_only: the worst contact was seen only by the geometric check (robot geometry
             outside the control-point spheres, which no method monitors).
         robot_at_rest: every joint was at rest (< 1e-3 rad/s) when that contact began.

@@ -6,8 +6,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from isocert.control import Reference
 from isocert.methods.base import MethodRun, Outcome, PlainRun, contact_clause, cycle_clause
+from isocert.sim.control import Reference
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,6 @@ from typing import Any
 
 import numpy as np
 
-from isocert.build import Cell
-from isocert.control import Reference, RefState
 from isocert.methods.base import (
     FloatArray,
     MethodRun,
@@ -40,6 +38,8 @@ from isocert.methods.base import (
     cycle_clause,
     param,
 )
+from isocert.model.build import Cell
+from isocert.sim.control import Reference, RefState
 
 #: Grid on which planned durations and peak speeds are evaluated [s].
 _GRID_S = 1e-3

@@ -48,8 +48,6 @@ from typing import Any, Literal
 
 import numpy as np
 
-from isocert.build import Cell
-from isocert.control import Reference, RefState
 from isocert.methods.base import (
     FloatArray,
     MethodRun,
@@ -59,6 +57,8 @@ from isocert.methods.base import (
     cycle_clause,
     param,
 )
+from isocert.model.build import Cell
+from isocert.sim.control import Reference, RefState
 
 HumanSpeed = Literal["iso", "tracked"]
 

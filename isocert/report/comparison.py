@@ -17,8 +17,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
-from isocert.compare import ComparedRun, Comparison, ScenarioResult, best_zcbf
 from isocert.files import atomic_write
+from isocert.jobs.compare import ComparedRun, Comparison, ScenarioResult, best_zcbf
 from isocert.methods import takes_gamma
 
 

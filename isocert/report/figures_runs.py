@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from isocert.safeset import braking_bound, make_safe_set
+from isocert.safety.safeset import braking_bound, make_safe_set
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -148,7 +148,7 @@ class PhaseStates:
 
 
 def phase_states(pair: PairSeries, safety: Mapping[str, Any]) -> PhaseStates:
-    """The pair's active states and whether each was inside S (as ``isocert.checks`` does).
+    """The pair's active states and whether each was inside S (as ``isocert.evidence.checks`` does).
 
     ``safety`` is ``settings.safety`` of results.json (braking, v_star, set, v_h_max,
     v_up, d_max). A step counts when d <= d_max of the safe set built from that step's

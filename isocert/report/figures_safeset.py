@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from isocert.covering import Covering, barrier, coverage, outside_points
-from isocert.safeset import SafeSetParams, braking_bound
+from isocert.safety.covering import Covering, barrier, coverage, outside_points
+from isocert.safety.safeset import SafeSetParams, braking_bound
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from isocert.files import atomic_write
-from isocert.sensitivity import SensitivityResult
+from isocert.jobs.sensitivity import SensitivityResult
 
 
 def figure_sensitivity(result: SensitivityResult) -> Figure:

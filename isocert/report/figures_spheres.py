@@ -17,8 +17,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from isocert.build import Cell
 from isocert.errors import ModelError
+from isocert.model.build import Cell
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -1,6 +1,6 @@
 """The stress test's data for the report, and its figure: a histogram of E / E_max.
 
-Input is the loaded ``stress.json`` of ``isocert stress`` (``isocert.stress.write_stress``).
+Input is the loaded ``stress.json`` of ``isocert stress`` (``isocert.jobs.stress.write_stress``).
 :func:`stress_ratios` gathers, per body region and gamma, the worst contact energy of every
 sample's run over the region's E_max; :func:`figure_stress_histogram` draws them as a
 matplotlib ``Figure`` (no pyplot state; serialise with ``figures_runs.png_bytes``).
@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from isocert.errors import ModelError
+from isocert.evidence.verdict import energy_ratio
 from isocert.report.figures_runs import _figure
-from isocert.verdict import energy_ratio
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -101,7 +101,7 @@ def stress_ratios(stress: Mapping[str, Any]) -> tuple[RegionGamma, ...]:
 
 
 def quantile(values: FloatArray, q: float) -> float:
-    """The q-quantile by the inverted CDF (always a sampled value, as ``isocert.stress``)."""
+    """The q-quantile by the inverted CDF (always a sampled value, as ``isocert.jobs.stress``)."""
     if values.size == 0:
         raise ModelError("quantile of no values")
     return float(np.quantile(values, q, method="inverted_cdf"))

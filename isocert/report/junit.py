@@ -22,8 +22,8 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from isocert.evidence.verdict import FAMILIES, Check, Verdict, family_status
 from isocert.files import atomic_write
-from isocert.verdict import FAMILIES, Check, Verdict, family_status
 
 
 def _numbers_text(check: Check) -> str:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from isocert.verdict import Verdict, family_results
+from isocert.evidence.verdict import Verdict, family_results
 
 #: Sensing at least this fast, noiseless and without latency is "ideal sensing", Hz.
 IDEAL_RATE_HZ = 500.0

@@ -29,6 +29,15 @@ from typing import Any
 import numpy as np
 
 from isocert.errors import IsocertError
+from isocert.evidence.verdict import (
+    BASELINES,
+    CERTIFY_COMMAND,
+    FAMILIES,
+    STRESS_COMMAND,
+    Verdict,
+    decide,
+    energy_ratio,
+)
 from isocert.files import atomic_write
 from isocert.report.evidence import (
     contact_rows,
@@ -57,15 +66,6 @@ from isocert.report.figures_stress import (
 )
 from isocert.report.junit import write_junit
 from isocert.report.page1 import page1
-from isocert.verdict import (
-    BASELINES,
-    CERTIFY_COMMAND,
-    FAMILIES,
-    STRESS_COMMAND,
-    Verdict,
-    decide,
-    energy_ratio,
-)
 
 HERE = Path(__file__).resolve().parent
 SCHEMA_PATH = HERE / "results.schema.json"
@@ -108,7 +108,7 @@ ANALYSIS_SCHEMA: dict[str, Any] = {
 
 _NUMBER = {"type": "number"}
 _COUNT = {"type": "integer", "minimum": 0}
-#: The keys of certificate.json (``isocert.certify.Certificate.to_json``) the report reads.
+#: The keys of certificate.json (``isocert.jobs.certify.Certificate.to_json``) the report reads.
 CERTIFICATE_SCHEMA: dict[str, Any] = {
     "type": "object",
     "required": ["cell", "path", "settings", "configurations", "states", "results", "coverings"],
@@ -193,7 +193,7 @@ _STRESS_RUN = {
         }
     },
 }
-#: The keys of stress.json (``isocert.stress.StressResult.to_json``) the report reads.
+#: The keys of stress.json (``isocert.jobs.stress.StressResult.to_json``) the report reads.
 STRESS_SCHEMA: dict[str, Any] = {
     "type": "object",
     "required": ["stress_version", "cell", "path", "settings", "aggregate", "worst", "samples"],
@@ -343,7 +343,7 @@ def load_optional(folder: Path, name: str) -> dict[str, Any] | None:
 def _same_cell(data: FolderData) -> None:
     """The optional files must be of the folder's cell (same name and, where recorded, the
     same cell-file SHA-256): else they would judge another cell, or another version of it."""
-    from isocert.provenance import cell_sha256_of
+    from isocert.evidence.provenance import cell_sha256_of
 
     main = data.results if data.results is not None else data.analysis
     name = (main or {})["cell"]["name"]
@@ -394,7 +394,7 @@ def load_folder(folder: Path) -> FolderData:
 
 def verdict_of_folder(data: FolderData, *, strict: bool = False) -> Verdict:
     """The verdict of loaded folder data, the optional files included (``strict``: see
-    ``isocert.verdict.decide``)."""
+    ``isocert.evidence.verdict.decide``)."""
     return decide(
         data.results,
         data.analysis,
@@ -545,7 +545,7 @@ def _cell_rows(data: FolderData) -> list[tuple[str, str]]:
 
 def _traceability(data: FolderData) -> list[tuple[str, str]]:
     """Body-region table, software versions and the cell hash each file records."""
-    from isocert.provenance import cell_sha256_of
+    from isocert.evidence.provenance import cell_sha256_of
 
     prov = (data.results or {}).get("provenance")
     if not prov:
@@ -646,7 +646,7 @@ def _pressure_text(lim: Mapping[str, Any]) -> str | None:
 
 
 def _pair_folder(folder: Path, index: int, pair: str) -> Path:
-    """Where ``isocert.analysis.write_analysis`` put the figures of the index-th pair."""
+    """Where ``isocert.jobs.analysis.write_analysis`` put the figures of the index-th pair."""
     return folder if index == 0 else folder / "pairs" / pair.replace(":", "_")
 
 
@@ -1263,7 +1263,7 @@ def _stress(data: FolderData) -> dict[str, Any]:
 
 
 def _assumptions(data: FolderData) -> list[str]:
-    from isocert.checks import SUSTAINED_CONTACT_S
+    from isocert.evidence.checks import SUSTAINED_CONTACT_S
 
     r, a = data.results, data.analysis
     cell = (r or {}).get("cell")

@@ -5,9 +5,9 @@
 # `missing: true` (no file at all). The *.urdf files of this folder are copied next to the
 # written cell, so `robot.urdf: not_xml.urdf` names one of them. `stage` is where the case
 # must be refused:
-#   yaml   - isocert.cell.read_yaml (syntax, duplicate keys, unreadable file)
-#   schema - isocert.cell.parse_cell (not a mapping, unknown keys, types, signs, versions)
-#   load   - isocert.build.load_cell only (needs the URDF: files, frames, joints, lengths,
+#   yaml   - isocert.model.cell.read_yaml (syntax, duplicate keys, unreadable file)
+#   schema - isocert.model.cell.parse_cell (not a mapping, unknown keys, types, signs, versions)
+#   load   - isocert.model.build.load_cell only (needs the URDF: files, frames, joints, lengths,
 #            body regions); parse_cell must accept these.
 # `key_path` is the CellError.key_path expected exactly; every `expected` fragment must appear
 # (case-insensitive) in CellError.expected and on stderr of `isocert validate`.

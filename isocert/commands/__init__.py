@@ -1,0 +1,2 @@
+"""Helpers of the command line (option validators, the larger commands) used by
+:mod:`isocert.cli`."""

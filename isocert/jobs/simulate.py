@@ -1,0 +1,559 @@
+"""``isocert simulate``: every method of a cell against the same human motion, then checks.
+
+One call runs the baselines and the ZCBF filter at each gamma (``isocert.sim.loop`` describes
+them and defines the cycle time), on one human motion sampled once, and returns typed
+results; ``write_results`` writes ``results.json`` and one ``timeseries.csv`` per run.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from isocert import __version__
+from isocert.evidence.checks import (
+    CONTROL_POINT,
+    Contact,
+    GapOverlap,
+    Invariance,
+    RegionOutcome,
+    TaskProgress,
+    contacts,
+    gaps_in_window,
+    geometric_contacts,
+    human_speeds,
+    invariance,
+    path_deviation,
+    region_outcome,
+    safe_set_violations,
+    task_progress,
+    with_shares,
+)
+from isocert.evidence.verdict import energy_ratio
+from isocert.files import atomic_open, atomic_write
+from isocert.human import HumanSamples
+from isocert.jobs.preflight import preflight
+from isocert.methods import Method, Outcome, takes_gamma
+from isocert.model.build import Cell
+from isocert.safety.covering import CoveringCache
+from isocert.sim.control import Reference
+from isocert.sim.loop import (
+    CYCLE_SPEED_M_S,
+    CYCLE_TOLERANCE_M,
+    GEOM_SERIES_PREFIX,
+    LINK_NORMAL_PREFIX,
+    HumanTrack,
+    Plant,
+    RunLog,
+    run,
+)
+from isocert.sim.scenario import (
+    build_reference,
+    human_motion,
+    human_track,
+    make_filter,
+    method_for,
+    run_spec,
+    task_frame_index,
+)
+
+RESULTS_VERSION = 1
+#: Joint speeds below this count as "the robot was at rest" in a run's sentence [rad/s].
+REST_RAD_S = 1e-3
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run and its checks. ``contacts`` holds every contact event, the point model's
+    and every robot link's; ``min_distance_m`` is the smallest over both (None: no pair)."""
+
+    name: str
+    method: str
+    gamma: float | None
+    log: RunLog
+    contacts: tuple[Contact, ...]
+    regions: tuple[RegionOutcome, ...]
+    invariance: Invariance
+    path_deviation_m: tuple[float, float]
+    min_distance_m: float | None
+    wall_s: float
+    time_scale: float
+    pairs: tuple[str, ...]
+    v_pfl: tuple[float, ...]  # per pair, m/s
+    min_distance_control_points_m: float | None = None
+    min_distance_links_m: float | None = None
+    progress: TaskProgress | None = None
+    gaps_in_active_window: tuple[GapOverlap, ...] = ()
+
+    outcome: str = ""  # one sentence on the outcome (isocert.methods: Method.explain)
+    method_settings: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def cycle_time_s(self) -> float | None:
+        """The loop's cycle time, only if every target of the task was reached in order."""
+        if self.progress is not None and not self.progress.complete:
+            return None
+        return self.log.cycle_time_s
+
+    @property
+    def completed(self) -> bool:
+        return self.cycle_time_s is not None
+
+    def to_json(self) -> dict[str, Any]:
+        dev_max, dev_rms = self.path_deviation_m
+        # Against the nominal trajectory at the same time: lag counts here, not above.
+        lag = np.linalg.norm(self.log.x_task - self.log.x_nominal, axis=1)
+        track_max = float(lag.max()) if lag.size else 0.0
+        track_rms = float(np.sqrt(np.mean(lag * lag))) if lag.size else 0.0
+        return {
+            "name": self.name,
+            "method": self.method,
+            "gamma": self.gamma,
+            "sim_time_s": float(self.log.t[-1]) if len(self.log.t) else 0.0,
+            "steps": int(self.log.steps),
+            "cycle_time_s": self.cycle_time_s,
+            "completed": self.completed,
+            "task_progress": None if self.progress is None else self.progress.to_json(),
+            "min_distance_m": self.min_distance_m,
+            "min_distance_control_points_m": self.min_distance_control_points_m,
+            "min_distance_links_m": self.min_distance_links_m,
+            "path_deviation_m": {"max": dev_max, "rms": dev_rms},
+            "tracking_error_m": {"max": track_max, "rms": track_rms},
+            "contacts": len(self.contacts),
+            "sustained_contacts": int(sum(c.sustained for c in self.contacts)),
+            "contact_events": [c.to_json(self.pairs) for c in self.contacts],
+            "regions": [r.to_json() for r in self.regions],
+            "invariance": self.invariance.to_json(),
+            "human_gaps_in_active_window": [g.to_json() for g in self.gaps_in_active_window],
+            "time_scale": self.time_scale,
+            "outcome": self.outcome,
+            "method_settings": dict(self.method_settings),
+            "wall_time_s": self.wall_s,
+        }
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    cell: Cell
+    runs: tuple[RunResult, ...]
+    human: HumanSamples
+    seed: int
+    solver: str
+    mode: str
+    covering_builds: int
+    covering_build_s: float
+    nominal_path: np.ndarray
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "results_version": RESULTS_VERSION,
+            "isocert_version": __version__,
+            "cell": cell_summary(self.cell),
+            "limits": [r.limits.to_json() for r in self.cell.regions],
+            "settings": {
+                "safety": self.cell.spec.safety.model_dump(mode="json"),
+                "controller": self.cell.spec.controller.model_dump(mode="json"),
+                "sensing": self.cell.spec.human.sensing.model_dump(mode="json"),
+                "sim": self.cell.spec.sim.model_dump(mode="json"),
+                "cycle_time_definition": CYCLE_DEFINITION,
+            },
+            "seed": self.seed,
+            "solver": self.solver,
+            "mode": self.mode,
+            "dt_s": self.cell.spec.controller.dt,
+            "pairs": list(self.cell.pair_names),
+            "human": {
+                "source": self.human.source,
+                "speeds": [h.to_json() for h in human_speeds(self.human)],
+                "gaps": [
+                    {
+                        "id": g.name,
+                        "segment": g.segment,
+                        "gaps": g.gaps,
+                        "missing_frames": g.missing_frames,
+                        "interpolated_frames": g.interpolated_frames,
+                        "longest_gap_s": g.longest_gap_s,
+                        "flagged_s": [list(f) for f in g.flagged_s],
+                    }
+                    for g in self.human.gaps
+                ],
+                "plausibility": [p.to_dict() for p in self.human.plausibility],
+            },
+            "coverings": {"built": self.covering_builds, "build_time_s": self.covering_build_s},
+            "runs": [r.to_json() for r in self.runs],
+        }
+
+
+CYCLE_DEFINITION = (
+    f"first time at which the run's reference has finished and the task point is within "
+    f"{CYCLE_TOLERANCE_M * 1000:g} mm of the final waypoint, slower than {CYCLE_SPEED_M_S:g} m/s"
+)
+
+
+def cell_summary(cell: Cell) -> dict[str, Any]:
+    """What a report needs to identify the cell: robot, URDF and its hash, masses, points."""
+    r = cell.spec.robot
+    return {
+        "name": cell.spec.name,
+        "description": cell.spec.description,
+        "path": str(cell.path),
+        "sha256": hashlib.sha256(cell.path.read_bytes()).hexdigest(),
+        "urdf": str(cell.urdf_path),
+        "urdf_sha256": hashlib.sha256(cell.urdf_path.read_bytes()).hexdigest(),
+        "joints": list(cell.robot.joint_names),
+        "payload_kg": r.payload,
+        "moving_mass_kg": cell.moving_mass_kg,
+        "robot_mass_kg": cell.robot_mass_kg,
+        "robot_mass_source": cell.robot_mass_source,
+        "joint_velocity_limit_rad_s": cell.qdot_max.tolist(),
+        "joint_acceleration_limit_rad_s2": cell.qddot_max.tolist(),
+        "control_points": [{"frame": c.frame, "radius_m": c.radius_m} for c in cell.control_points],
+        "regions": [{"id": g.id, "radius_m": g.radius_m} for g in cell.regions],
+    }
+
+
+def planned_runs(
+    cell: Cell, gammas: Sequence[float] | None, methods: Sequence[str] | None = None
+) -> list[tuple[str, float | None]]:
+    """(method name, gamma) of every run, in order: baselines first (in the order of
+    ``methods``, default the cell's ``sim.methods``), then each filtered method per gamma."""
+    names = list(cell.spec.sim.methods if methods is None else methods)
+    filtered = [n for n in names if takes_gamma(n)]
+    out: list[tuple[str, float | None]] = [(m, None) for m in names if m not in filtered]
+    for m in filtered:
+        out += [(m, float(g)) for g in (gammas or cell.spec.safety.gamma)]
+    return out
+
+
+def simulate_cell(
+    cell: Cell,
+    *,
+    gammas: Sequence[float] | None = None,
+    solver: str = "daqp",
+    seed: int | None = None,
+    duration_s: float | None = None,
+    plant_factory: Callable[[Cell], Plant] | None = None,
+    on_run_start: Callable[[str, int], None] | None = None,
+    progress: Callable[[int], None] | None = None,
+    cache: CoveringCache | None = None,
+    methods: Sequence[str] | None = None,
+) -> SimulationResult:
+    """Run every planned method on ``cell``; returns the logs and the checks.
+
+    By default every run executes in a PyBullet world (``sim.mode`` kinematic or dynamic)
+    that also logs the geometric distances; ``plant_factory`` instead runs the pure
+    kinematic loop with the plant it builds (no PyBullet, no geometric distances);
+    ``on_run_start(name, steps)`` and ``progress(k)`` drive a progress bar. ``methods``
+    replaces the cell's ``sim.methods`` (names of ``isocert.methods.METHODS``). A method that
+    cannot run on the cell (a speed cap at v_PFL = 0) is a CellError on ``sim.methods``.
+    The horizon is the same for every method, so they all see the same human motion:
+    ``duration_s``, else ``sim.duration``, else 2 x the slowest planned reference + 2 s.
+    """
+    preflight(cell, gammas=gammas, duration_s=duration_s, seed=seed, motion=False)
+    seed = cell.spec.sim.seed if seed is None else seed
+    dt = cell.spec.controller.dt
+    frame_ids, task_point = task_frame_index(cell)
+    reference = build_reference(cell, frame_ids, task_point)
+    plan = planned_runs(cell, gammas, methods)
+    configured = {name: method_for(cell, name) for name, _ in plan}
+    horizon = (
+        float(duration_s)
+        if duration_s is not None
+        else horizon_s(cell, reference, configured.values())
+    )
+    truth, seen = human_motion(cell, horizon, seed)
+    order = [r.id for r in cell.regions]
+    track = human_track(truth, seen, order, bound=cell.spec.human.sensing.bound)
+    cache = cache or CoveringCache(cell.spec.safety.ellipses)
+    mu = np.array([cell.regions[r].limits.reduced_mass_kg for r in _region_of_pair(cell)])
+    nominal_path = reference.sample_many(np.arange(0.0, reference.duration_s + dt, dt))[0]
+    targets = reference.sample_many(np.asarray(reference.segment_end_times))[0]
+    results = []
+    for name, gamma in plan:
+        method = configured[name]
+        label = name if gamma is None else f"{name}_gamma{gamma:g}"
+        enabled = method.filtered and cell.spec.safety.filter == "zcbf"
+        safety = make_filter(cell, gamma or 1.0, enabled=enabled, solver=solver, cache=cache)
+        scale = method.planned_duration_s(reference) / max(reference.duration_s, dt)
+        spec = run_spec(cell, method, track.steps, reference=reference, gamma=gamma)
+        if on_run_start is not None:
+            on_run_start(label, track.steps)
+        t0 = time.perf_counter()
+        if plant_factory is None:
+            from isocert.sim.world import run_in_pybullet  # lazy: imports pybullet
+
+            log = run_in_pybullet(spec, safety, track, cell, progress=progress)
+        else:
+            log = run(spec, safety, track, plant_factory(cell), progress=progress)
+        wall = time.perf_counter() - t0
+        result = _evaluate(
+            cell, label, name, gamma, log, safety, mu, nominal_path, wall, scale, targets, truth
+        )
+        sentence = method.explain(_outcome(cell, result, frame_ids, track))
+        results.append(replace(result, outcome=sentence, method_settings=dict(method.settings())))
+    return SimulationResult(
+        cell=cell,
+        runs=tuple(results),
+        human=truth,
+        seed=seed,
+        solver=solver,
+        mode=cell.spec.sim.mode,
+        covering_builds=cache.builds,
+        covering_build_s=cache.build_seconds,
+        nominal_path=nominal_path,
+    )
+
+
+def horizon_s(cell: Cell, reference: Reference, methods: Iterable[Method]) -> float:
+    """The default horizon of every run [s]: ``sim.duration``, else 2 x the slowest
+    planned reference of ``methods`` + 2 s."""
+    if cell.spec.sim.duration is not None:
+        return float(cell.spec.sim.duration)
+    slowest = max((m.planned_duration_s(reference) for m in methods), default=0.0)
+    return 2.0 * max(slowest, float(reference.duration_s)) + 2.0
+
+
+def _outcome(cell: Cell, r: RunResult, frame_ids: tuple[int, ...], track: HumanTrack) -> Outcome:
+    """The facts of a run's sentence: the worst contact of the worst region (point model or
+    robot link), with the robot's and the person's speed toward each other at it."""
+    ratios = [energy_ratio(g.worst_contact_energy_J, g.e_max_J) for g in r.regions]
+    strictest = min(cell.regions, key=lambda g: g.limits.v_pfl_m_s)
+    touched = [i for i, g in enumerate(r.regions) if g.contacts > 0]
+    if not touched:
+        return Outcome(
+            r.cycle_time_s, 0.0, None, 0.0, None, None, strictest.limits.v_pfl_m_s, r.log
+        )
+    worst = max(touched, key=lambda i: (ratios[i], r.regions[i].worst_contact_energy_J))
+    region = r.regions[worst]
+    mine = [c for c in r.contacts if c.region == region.id]
+    c = max(mine, key=lambda c: (c.energy_J, c.speed_m_s))
+    geometric_only = not any(x.kind == CONTROL_POINT for x in mine)
+    k = int(np.searchsorted(r.log.t, c.start_s))
+    near = r.log.qdot[max(k - 1, 0) : k + 1]
+    at_rest = bool(near.size) and float(np.abs(near).max()) < REST_RAD_S
+    longest = max((x.duration_s for x in r.contacts), default=0.0)
+    sustained = sum(x.sustained for x in r.contacts)
+    return Outcome(
+        r.cycle_time_s,
+        ratios[worst],
+        region.id,
+        region.max_contact_speed_m_s,
+        c.robot_speed_m_s,
+        c.person_speed_m_s,
+        region.v_pfl_m_s,
+        r.log,
+        longest,
+        int(sustained),
+        geometric_only,
+        at_rest,
+    )
+
+
+def _region_of_pair(cell: Cell) -> list[int]:
+    R = len(cell.regions)
+    return [r for _ in cell.control_points for r in range(R)]
+
+
+def _evaluate(
+    cell: Cell,
+    name: str,
+    method: str,
+    gamma: float | None,
+    log: RunLog,
+    safety: Any,
+    mu: np.ndarray,
+    nominal_path: np.ndarray,
+    wall: float,
+    scale: float,
+    targets: np.ndarray,
+    human: HumanSamples,
+) -> RunResult:
+    outside, margin, active = safe_set_violations(log, safety)
+    pair_region = _region_of_pair(cell)
+    pair_regions = tuple(cell.regions[r].id for r in pair_region)
+    pair_points = tuple(c.frame for c in cell.control_points for _ in cell.regions)
+    events = [
+        _attribute_point(cell, c, log, human, float(mu[c.pair]))
+        for c in contacts(log, mu, pair_regions, pair_points)
+    ]
+    geometric = {
+        region.id: geometric_contacts(
+            log,
+            region.id,
+            region.limits.reduced_mass_kg,
+            human.velocity[:, human.names.index(region.id)],
+        )
+        for region in cell.regions
+    }
+    outcomes = []
+    for r, region in enumerate(cell.regions):
+        mine = [c for c in events if pair_region[c.pair] == r]
+        outcomes.append(
+            region_outcome(
+                region.id,
+                region.limits.e_max_J,
+                region.limits.v_pfl_m_s,
+                mine,
+                geometric[region.id],
+            )
+        )
+    every = events + [c for g in geometric.values() for c in (g or [])]
+    every.sort(key=lambda c: (c.start_s, c.region, c.robot_part))
+    geom_min = [
+        float(v.min()) for k, v in log.extra.items() if k.startswith(GEOM_SERIES_PREFIX) and v.size
+    ]
+    cp_min = float(log.d.min()) if log.d.size else None
+    links_min = min(geom_min) if geom_min else None
+    both = [x for x in (cp_min, links_min) if x is not None]
+    return RunResult(
+        name=name,
+        method=method,
+        gamma=gamma,
+        log=log,
+        contacts=tuple(every),
+        regions=tuple(outcomes),
+        invariance=invariance(log, outside, margin, active),
+        path_deviation_m=path_deviation(log.x_task, nominal_path),
+        min_distance_m=min(both) if both else None,
+        min_distance_control_points_m=cp_min,
+        min_distance_links_m=links_min,
+        wall_s=wall,
+        time_scale=scale,
+        pairs=cell.pair_names,
+        v_pfl=tuple(float(v) for v in safety.pairs.v_pfl),
+        progress=task_progress(log.x_task, targets),
+        gaps_in_active_window=gaps_in_window(human, log.t, log.active),
+    )
+
+
+def _attribute_point(
+    cell: Cell, c: Contact, log: RunLog, human: HumanSamples, mu: float
+) -> Contact:
+    """The robot's and the person's components along the line of centres at the impact:
+    robot -u . v_e, person u . v_h, with u from the person's centre to the control point."""
+    if len(log.t) == 0:
+        return c
+    k = min(int(np.searchsorted(log.t, c.impact_s)), len(log.t) - 1)
+    R = len(cell.regions)
+    point, region = cell.control_points[c.pair // R], cell.regions[c.pair % R]
+    kin = cell.robot.point_kinematics(log.q[k], log.qdot[k], [point.frame_id])
+    h = human.names.index(region.id)
+    dx = kin.position[0] - human.position[k, h]
+    rho = float(np.linalg.norm(dx))
+    if rho < 1e-9:
+        return c
+    u = dx / rho
+    robot = -float(np.dot(u, kin.velocity[0]))
+    person = float(np.dot(u, human.velocity[k, h]))
+    return with_shares(c, robot, person, mu)
+
+
+def write_results(
+    result: SimulationResult, out: Path, meta: dict[str, Any] | None = None
+) -> list[Path]:
+    """Write results.json and <run>/timeseries.csv under ``out``, each atomically.
+
+    ``meta`` (e.g. ``created``, ``command``) is merged into the top level of results.json.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    data = result.to_json() | (meta or {})
+    written = [atomic_write(out / "results.json", json.dumps(data, indent=2, allow_nan=False))]
+    pairs = result.cell.pair_names
+    joints = result.cell.robot.joint_names
+    human = result.human
+    true_xyz = {g.id: human.position[:, human.names.index(g.id)] for g in result.cell.regions}
+    for r in result.runs:
+        folder = out / r.name
+        folder.mkdir(exist_ok=True)
+        shares = approach_components(result.cell, r.log, human)
+        written.append(
+            _write_timeseries(folder / "timeseries.csv", r, pairs, joints, true_xyz, shares)
+        )
+    return written
+
+
+def approach_components(
+    cell: Cell, log: RunLog, human: HumanSamples
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per step and pair, (T, P) m/s each: the robot point's velocity toward the person
+    (-u . v_e) and the person's toward the robot point (u . v_h), u from the person's centre
+    to the robot point (TRUE motion); their sum is the approach speed -v_rel."""
+    T, P = log.d.shape
+    robot, person = np.zeros((T, P)), np.zeros((T, P))
+    if T == 0 or P == 0:
+        return robot, person
+    ids = [c.frame_id for c in cell.control_points]
+    R = len(cell.regions)
+    h_idx = [human.names.index(g.id) for g in cell.regions]
+    for k in range(T):
+        kin = cell.robot.point_kinematics(log.q[k], log.qdot[k], ids)
+        for p in range(P):
+            c, r = divmod(p, R)
+            dx = kin.position[c] - human.position[k, h_idx[r]]
+            rho = float(np.linalg.norm(dx))
+            if rho < 1e-9:  # coincident centres: no direction, no share
+                continue
+            u = dx / rho
+            robot[k, p] = -float(u @ kin.velocity[c])
+            person[k, p] = float(u @ human.velocity[k, h_idx[r]])
+    return robot, person
+
+
+def _write_timeseries(
+    path: Path,
+    r: RunResult,
+    pairs: Sequence[str],
+    joints: Sequence[str],
+    human_xyz: dict[str, np.ndarray],
+    shares: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Path:
+    log = r.log
+    header = (
+        ["t"]
+        + [f"q.{j}" for j in joints]
+        + [f"qdot.{j}" for j in joints]
+        + ["x_e.x", "x_e.y", "x_e.z"]
+    )
+    header += ["x_ref.x", "x_ref.y", "x_ref.z", "x_nom.x", "x_nom.y", "x_nom.z"]
+    for pair in pairs:
+        header += [f"{pair}.{k}" for k in ("d", "v_rel", "h", "v_pfl", "v_max", "a_max", "active")]
+    header += ["fallback", "infeasible", "outside_covering", "ssm_stop"]
+    T, P = log.d.shape
+    cols = [log.t[:, None], log.q, log.qdot, log.x_task, log.x_ref, log.x_nominal]
+    per_pair = []
+    for p in range(P):
+        per_pair += [
+            log.d[:, p : p + 1],
+            log.v_rel[:, p : p + 1],
+            log.h[:, p : p + 1],
+            np.full((T, 1), r.v_pfl[p]),
+            log.v_max[:, p : p + 1],
+            log.a_max[:, p : p + 1],
+            log.active[:, p : p + 1].astype(float),
+        ]
+    flags = [log.fallback, log.infeasible, log.outside_covering, log.ssm_stop]
+    # contact normals stay in memory (they serve the attribution of contacts)
+    logged = {k: v for k, v in log.extra.items() if not k.startswith(LINK_NORMAL_PREFIX)}
+    header += list(logged)
+    extra = [v[:, None] for v in logged.values()]
+    for region, xyz in human_xyz.items():  # the TRUE human motion, as the checks see it
+        header += [f"human.{region}.{axis}" for axis in "xyz"]
+        extra.append(xyz[:T])
+    if shares is not None:  # who moves into whom, per pair (m/s, toward each other)
+        for p, pair in enumerate(pairs):
+            header += [f"{pair}.v_robot_toward", f"{pair}.v_person_toward"]
+            extra += [shares[0][:, p : p + 1], shares[1][:, p : p + 1]]
+    table = np.hstack(cols + per_pair + [f[:, None].astype(float) for f in flags] + extra)
+    with atomic_open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        writer.writerows(np.round(table, 9).tolist())
+    return path

@@ -1,0 +1,602 @@
+"""Pinocchio model of a fixed-base arm: control-point kinematics, masses and limits.
+
+Units: SI throughout (m, s, kg, rad; prismatic joints in m and m/s). The world
+frame is the URDF root frame shifted by ``base_position`` (translation only).
+
+Joint vectors ``q``, ``qdot`` have shape ``(n,)`` and follow ``joint_names``.
+Continuous URDF joints are loaded as revolute joints with one angle each (no
+limits), so every actuated joint has exactly one coordinate.
+
+A ``RobotModel`` owns one ``pinocchio.Data`` work area: it is not thread-safe;
+give each thread its own instance.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import operator
+import unicodedata
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from isocert.errors import ModelError, UrdfError
+from isocert.model.urdf_check import check_urdf, read_urdf
+
+__all__ = ["PYBULLET_DATA_PREFIX", "PointKinematics", "RobotModel", "resolve_urdf_path"]
+
+FloatArray = NDArray[np.float64]
+
+PYBULLET_DATA_PREFIX = "pybullet_data://"
+
+_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_MOVABLE_TYPES = ("revolute", "continuous", "prismatic")
+# effective_mass refuses directions whose inverse effective mass is below this
+# fraction of the largest one: the frame cannot move along them (singular).
+SINGULAR_DIRECTION_RATIO = 1e-9
+# Unicode categories refused in a URDF path: control, format, surrogate, line separators.
+_CONTROL = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp"})
+
+
+def _clip(text: str, limit: int = 120) -> str:
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class PointKinematics:
+    """Translational kinematics of k frame origins at one state (q, qdot), world frame.
+
+    Attributes:
+        position: (k, 3) m, frame origins.
+        velocity: (k, 3) m/s, J qdot.
+        jacobian: (k, 3, n) m/rad (m/m for prismatic joints), translational Jacobians
+            with world-aligned axes.
+        drift: (k, 3) m/s^2, Jdot qdot: the classical acceleration of each origin at
+            qddot = 0 (centripetal and Coriolis terms, omega x v included), so that
+            the origin's acceleration is ``drift + jacobian @ qddot``.
+    """
+
+    position: FloatArray
+    velocity: FloatArray
+    jacobian: FloatArray
+    drift: FloatArray
+
+
+def resolve_urdf_path(spec: str, relative_to: Path) -> Path:
+    """Resolve a URDF reference from a cell file to an existing file.
+
+    Args:
+        spec: ``pybullet_data://dir/robot.urdf`` (a file shipped with the
+            ``pybullet_data`` package; it may not leave the package), an absolute
+            path, or a path relative to ``relative_to``.
+        relative_to: folder the relative paths are taken from (the cell file's
+            folder); if a file is given, its folder is used.
+
+    Returns:
+        The resolved absolute path.
+
+    Raises:
+        ModelError: the spec is empty, holds a control character (a NUL byte), leaves
+            pybullet_data, or names no regular file.
+    """
+    if not spec.strip():
+        raise ModelError("empty URDF path: give a file path or pybullet_data://dir/robot.urdf")
+    bad = next((ch for ch in spec if unicodedata.category(ch) in _CONTROL), None)
+    if bad is not None:
+        raise ModelError(
+            f"URDF path {_clip(repr(spec))} holds the control character U+{ord(bad):04X}; "
+            f"give a plain file path"
+        )
+    if spec.startswith(PYBULLET_DATA_PREFIX):
+        import pybullet_data  # lazy: only cells that use it pay for the import
+
+        data_dir = Path(pybullet_data.getDataPath()).resolve()
+        inner = spec[len(PYBULLET_DATA_PREFIX) :]
+        path = (data_dir / inner).resolve()
+        if Path(inner).is_absolute() or not path.is_relative_to(data_dir):
+            raise ModelError(
+                f"URDF {spec!r} leaves pybullet_data ({data_dir}): a pybullet_data:// path "
+                f"names a file inside that package, e.g. pybullet_data://kuka_iiwa/model.urdf"
+            )
+        if not path.is_file():
+            raise ModelError(
+                f"URDF {spec!r} not found: {path} does not exist in pybullet_data ({data_dir}); "
+                f"list that folder for the robots it ships"
+            )
+        return path
+    base = relative_to.parent if relative_to.is_file() else relative_to
+    path = Path(spec).expanduser()
+    if not path.is_absolute():
+        path = base / path
+    path = path.resolve()
+    if not path.is_file():
+        what = "is not a regular file" if path.exists() else "does not exist"
+        raise ModelError(
+            f"URDF {spec!r} not found: {path} {what} (relative paths are taken from {base})"
+        )
+    return path
+
+
+def _close_matches(name: str, candidates: Sequence[str]) -> str:
+    close = difflib.get_close_matches(name, candidates, n=3, cutoff=0.6)
+    return f"did you mean {', '.join(repr(c) for c in close)}? " if close else ""
+
+
+@dataclass(frozen=True)
+class _JointSpec:
+    """What the URDF text says about one movable joint's limits (SI, inf = none)."""
+
+    lower: float
+    upper: float
+    velocity: float
+
+
+def _read_attr(limit: ET.Element, key: str, joint: str, urdf: Path) -> float | None:
+    text = limit.get(key)
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise ModelError(
+            f"{urdf}: joint {joint!r} has <limit {key}={text!r}>, which is not a number"
+        ) from None
+    if math.isnan(value):
+        raise ModelError(f"{urdf}: joint {joint!r} has <limit {key}=NaN>; give a number")
+    return value
+
+
+def _parse_urdf(urdf: Path) -> tuple[str, dict[str, _JointSpec], float]:
+    """Read and check the URDF (``isocert.model.urdf_check``), turn continuous joints into
+    revolute ones, collect the limits.
+
+    Returns the URDF text Pinocchio should load, the limits per movable joint and the
+    total link mass (kg) the text lists.
+    A missing lower/upper attribute (or a continuous joint) means no position
+    limit: URDFs in the wild omit them to say "unlimited", and the URDF default
+    of 0 would otherwise freeze the joint. A missing or non-positive velocity
+    means no velocity limit.
+    """
+    root = read_urdf(urdf)
+    total_mass = check_urdf(root, urdf)
+    specs: dict[str, _JointSpec] = {}
+    for joint in root.findall("joint"):
+        name = joint.get("name", "")
+        kind = joint.get("type", "")
+        if kind not in _MOVABLE_TYPES:
+            continue
+        limit = joint.find("limit")
+        if limit is None:
+            # urdfdom rejects revolute/prismatic joints without <limit>.
+            limit = ET.SubElement(joint, "limit", {"effort": "0", "velocity": "0"})
+        lower = _read_attr(limit, "lower", name, urdf)
+        upper = _read_attr(limit, "upper", name, urdf)
+        velocity = _read_attr(limit, "velocity", name, urdf)
+        if kind == "continuous":
+            lower = upper = None
+            joint.set("type", "revolute")
+        lo = -math.inf if lower is None else lower
+        hi = math.inf if upper is None else upper
+        if lo > hi:
+            raise ModelError(
+                f"{urdf}: joint {name!r} has lower limit {lo} > upper limit {hi}; "
+                f"swap them, or remove both attributes if the joint has no limit"
+            )
+        vel = math.inf if velocity is None or velocity <= 0.0 else velocity
+        specs[name] = _JointSpec(lo, hi, vel)
+        for key in ("effort", "velocity"):
+            limit.attrib.setdefault(key, "0")
+    return ET.tostring(root, encoding="unicode"), specs, total_mass
+
+
+def _shift_root(model: Any, offset: FloatArray) -> None:
+    """Translate everything attached to the universe joint by offset (3,) m, in place."""
+    for j in range(1, model.njoints):
+        if model.parents[j] == 0:
+            placement = model.jointPlacements[j]
+            model.jointPlacements[j] = pin.SE3(placement.rotation, placement.translation + offset)
+    for i in range(1, model.nframes):
+        frame = model.frames[i]
+        if frame.parentJoint == 0:
+            frame.placement = pin.SE3(
+                frame.placement.rotation, frame.placement.translation + offset
+            )
+            model.frames[i] = frame
+    body = model.inertias[0]
+    model.inertias[0] = pin.Inertia(body.mass, body.lever + offset, body.inertia)
+
+
+class RobotModel:
+    """Kinematics and inertia of a fixed-base arm from a URDF (Pinocchio).
+
+    Attributes (read-only):
+        n: number of actuated joints.
+        joint_names: (n,) actuated joints, the order of q and qdot.
+        q_lower, q_upper: (n,) rad (m for prismatic), -inf/+inf where the URDF gives none.
+        urdf_velocity_limit: (n,) rad/s (m/s), inf where the URDF gives none.
+        moving_mass_kg: sum of the masses of all links that move with some actuated
+            joint (links behind a locked joint downstream of an actuated one count).
+        locked: movable URDF joints that are not actuated, with their fixed positions.
+        frame_names: every Pinocchio frame (links, joints, fixed frames), index = frame id.
+        base_position: (3,) m, where the URDF root sits in the world.
+        urdf_path: the URDF file loaded.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        *,
+        urdf_path: Path,
+        joint_names: tuple[str, ...],
+        to_pin: NDArray[np.intp] | None,
+        q_lower: FloatArray,
+        q_upper: FloatArray,
+        velocity_limit: FloatArray,
+        locked: Mapping[str, float],
+        base_position: FloatArray,
+    ) -> None:
+        """Use ``RobotModel.from_urdf``; this wraps an already reduced Pinocchio model."""
+        self._model = model
+        self._data = model.createData()
+        self._urdf_path = urdf_path
+        self._joint_names = joint_names
+        self._n = int(model.nv)
+        # to_pin[i] = Pinocchio velocity index of joint_names[i]; None when identical.
+        self._to_pin = to_pin
+        self._from_pin = None if to_pin is None else np.argsort(to_pin)
+        self._q_lower = _frozen(q_lower.copy())
+        self._q_upper = _frozen(q_upper.copy())
+        self._velocity_limit = _frozen(velocity_limit.copy())
+        self._locked = MappingProxyType(dict(locked))
+        self._base_position = _frozen(base_position.copy())
+        self._frame_names = tuple(str(f.name) for f in model.frames)
+        self._moving_mass = float(sum(model.inertias[j].mass for j in range(1, model.njoints)))
+        self._zero = np.zeros(self._n)
+
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf: Path,
+        *,
+        joints: Sequence[str] | None = None,
+        locked: Mapping[str, float] | None = None,
+        base_position: Sequence[float] = (0.0, 0.0, 0.0),
+    ) -> RobotModel:
+        """Load the kinematic and inertial model of a URDF (no meshes are read).
+
+        Args:
+            urdf: path of the URDF file.
+            joints: actuated joints in the order of q; None = every movable joint
+                (revolute, continuous, prismatic) in kinematic-tree order.
+            locked: positions (rad or m) of movable joints that are not actuated;
+                unlisted ones are locked at 0.
+            base_position: (3,) m, position of the URDF root in the world.
+
+        Raises:
+            ModelError: unreadable URDF, unknown or duplicate joint names, a
+                locked position outside its limits, or a multi-DoF joint.
+        """
+        urdf = Path(urdf)
+        text, specs, total_mass = _parse_urdf(urdf)
+        try:
+            full = pin.buildModelFromXML(text)
+        except (ValueError, RuntimeError) as exc:
+            raise UrdfError(f"Pinocchio cannot build a model from {urdf}: {exc}") from exc
+        built_mass = float(sum(full.inertias[j].mass for j in range(full.njoints)))
+        if not math.isclose(built_mass, total_mass, rel_tol=1e-9, abs_tol=1e-9):
+            raise UrdfError(
+                f"{urdf}: Pinocchio built {built_mass:.6g} kg of links from a URDF that lists "
+                f"{total_mass:.6g} kg; a link's <inertial> was dropped (see its messages above)"
+            )
+        movable: list[str] = []
+        for j in range(1, full.njoints):
+            name = str(full.names[j])
+            joint = full.joints[j]
+            if joint.nq != 1 or joint.nv != 1:
+                raise ModelError(
+                    f"{urdf}: joint {name!r} is a {joint.shortname()} with {joint.nv} DoF; "
+                    f"isocert models fixed-base arms with 1-DoF joints: make it fixed in the URDF"
+                )
+            movable.append(name)
+        if not movable:
+            raise ModelError(f"{urdf} has no movable (revolute/continuous/prismatic) joint")
+
+        actuated = list(movable) if joints is None else [str(name) for name in joints]
+        if not actuated:
+            raise ModelError(f"{urdf}: joints is empty; list at least one of {movable}")
+        _check_joint_names(actuated, movable, urdf, "joints")
+        if len(set(actuated)) != len(actuated):
+            dupes = sorted({name for name in actuated if actuated.count(name) > 1})
+            raise ModelError(f"{urdf}: joints lists {dupes} more than once; list each joint once")
+        locked = dict(locked or {})
+        _check_joint_names(list(locked), movable, urdf, "locked")
+        both = sorted(set(locked) & set(actuated))
+        if both:
+            raise ModelError(
+                f"{urdf}: {both} are both actuated (joints) and locked; remove them from one list"
+            )
+
+        q_ref = pin.neutral(full)
+        lock_ids: list[int] = []
+        lock_values: dict[str, float] = {}
+        for name in movable:
+            if name in actuated:
+                continue
+            value = float(locked.get(name, 0.0))
+            spec = specs[name]
+            if not (math.isfinite(value) and spec.lower <= value <= spec.upper):
+                raise ModelError(
+                    f"{urdf}: joint {name!r} would be locked at {value}, outside its limits "
+                    f"[{spec.lower}, {spec.upper}]; give a position inside them in locked"
+                )
+            jid = full.getJointId(name)
+            q_ref[full.idx_qs[jid]] = value
+            lock_ids.append(jid)
+            lock_values[name] = value
+        model = pin.buildReducedModel(full, lock_ids, q_ref)
+
+        position = np.asarray(base_position, dtype=np.float64)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise ModelError(
+                f"base_position must be 3 finite numbers in m, got {list(np.ravel(position))}"
+            )
+        if np.any(position != 0.0):
+            _shift_root(model, position)
+
+        pin_index = [model.idx_vs[model.getJointId(name)] for name in actuated]
+        to_pin = np.asarray(pin_index, dtype=np.intp)
+        identity = bool(np.array_equal(to_pin, np.arange(len(actuated))))
+        return cls(
+            model,
+            urdf_path=urdf,
+            joint_names=tuple(actuated),
+            to_pin=None if identity else to_pin,
+            q_lower=np.array([specs[name].lower for name in actuated]),
+            q_upper=np.array([specs[name].upper for name in actuated]),
+            velocity_limit=np.array([specs[name].velocity for name in actuated]),
+            locked=lock_values,
+            base_position=position,
+        )
+
+    # -- read-only attributes -------------------------------------------------
+
+    @property
+    def n(self) -> int:
+        return self._n
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self._joint_names
+
+    @property
+    def q_lower(self) -> FloatArray:
+        return self._q_lower
+
+    @property
+    def q_upper(self) -> FloatArray:
+        return self._q_upper
+
+    @property
+    def urdf_velocity_limit(self) -> FloatArray:
+        return self._velocity_limit
+
+    @property
+    def moving_mass_kg(self) -> float:
+        return self._moving_mass
+
+    @property
+    def locked(self) -> Mapping[str, float]:
+        return self._locked
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        return self._frame_names
+
+    @property
+    def base_position(self) -> FloatArray:
+        return self._base_position
+
+    @property
+    def urdf_path(self) -> Path:
+        return self._urdf_path
+
+    @property
+    def pin_model(self) -> Any:
+        """The reduced, base-shifted ``pinocchio.Model`` (joint order may differ from q's)."""
+        return self._model
+
+    # -- lookups --------------------------------------------------------------
+
+    def add_point_frame(self, name: str, parent: str, offset: Sequence[float]) -> int:
+        """Add a frame ``name`` at ``offset`` (3,) m in the frame ``parent`` (same orientation);
+        returns its id. For control points along a link (a forearm is long: its frame origin
+        alone does not describe where it can touch a person)."""
+        if self._model.existFrame(name):
+            raise ModelError(f"{self._urdf_path}: a frame named {name!r} exists already")
+        pid = self.frame_id(parent)
+        xyz = np.asarray(offset, dtype=np.float64)
+        if xyz.shape != (3,) or not np.all(np.isfinite(xyz)):
+            raise ModelError(f"offset must be 3 finite numbers in m, got {list(np.ravel(xyz))}")
+        parent_frame = self._model.frames[pid]
+        placement = parent_frame.placement * pin.SE3(np.eye(3), xyz)
+        frame = pin.Frame(name, parent_frame.parentJoint, pid, placement, pin.FrameType.OP_FRAME)
+        fid = int(self._model.addFrame(frame, False))
+        self._data = self._model.createData()
+        self._frame_names = tuple(str(f.name) for f in self._model.frames)
+        return fid
+
+    def frame_id(self, name: str) -> int:
+        """Frame id of a link, joint or fixed frame by name; ModelError if unknown."""
+        if not self._model.existFrame(name):
+            links = [str(f.name) for f in self._model.frames if f.type == pin.FrameType.BODY]
+            raise ModelError(
+                f"{self._urdf_path}: no frame named {name!r}; "
+                f"{_close_matches(name, self._frame_names)}links are {links}"
+            )
+        return int(self._model.getFrameId(name))
+
+    # -- kinematics -----------------------------------------------------------
+
+    def _vector(self, x: ArrayLike, name: str) -> FloatArray:
+        v = np.asarray(x, dtype=np.float64)
+        if v.shape != (self._n,):
+            raise ModelError(
+                f"{name} must have shape ({self._n},) for joints {list(self._joint_names)}, "
+                f"got shape {v.shape}"
+            )
+        # One dot product is cheaper than isfinite().all() and catches inf and NaN.
+        if not math.isfinite(v.dot(v)):
+            raise ModelError(f"{name} must be finite and of sane magnitude, got {v.tolist()}")
+        if self._from_pin is not None:
+            v = v[self._from_pin]
+        return v
+
+    def _frame(self, frame_id: int) -> int:
+        try:
+            fid = operator.index(frame_id)
+        except TypeError:
+            raise ModelError(f"frame id must be an integer, got {frame_id!r}") from None
+        if not 0 <= fid < self._model.nframes:
+            raise ModelError(
+                f"frame id {frame_id} out of range 0..{self._model.nframes - 1}; "
+                f"get ids from RobotModel.frame_id(name)"
+            )
+        return fid
+
+    def _jacobian_columns(self, J: FloatArray) -> FloatArray:
+        return J if self._to_pin is None else J[..., self._to_pin]
+
+    def point_kinematics(
+        self, q: ArrayLike, qdot: ArrayLike, frame_ids: Sequence[int]
+    ) -> PointKinematics:
+        """Positions, velocities, Jacobians and Jdot qdot of k frames, one Pinocchio pass.
+
+        Args:
+            q: (n,) joint positions, rad (m).
+            qdot: (n,) joint velocities, rad/s (m/s).
+            frame_ids: k frame ids from ``frame_id``.
+
+        Returns:
+            PointKinematics with read-only arrays, world frame.
+        """
+        model, data = self._model, self._data
+        q_pin = self._vector(q, "q")
+        v_pin = self._vector(qdot, "qdot")
+        nframes = model.nframes
+        ids = frame_ids
+        for fid in frame_ids:
+            if type(fid) is not int or not 0 <= fid < nframes:
+                ids = [self._frame(f) for f in frame_ids]  # converts numpy ints or raises
+                break
+        k = len(ids)
+        # One pass: placements, velocities and (qddot = 0) accelerations of all joints,
+        # then the world Jacobians of all joints; per frame only cheap lookups remain.
+        pin.forwardKinematics(model, data, q_pin, v_pin, self._zero)
+        pin.computeJointJacobians(model, data)
+        position = np.empty((k, 3))
+        jacobian = np.empty((k, 3, self._n))
+        # Pinocchio hands a one-joint Jacobian back as a (6,) vector.
+        jac_shape = (6, self._n)
+        drift = np.empty((k, 3))
+        for i, fid in enumerate(ids):
+            position[i] = pin.updateFramePlacement(model, data, fid).translation
+            jacobian[i] = pin.getFrameJacobian(model, data, fid, _WORLD).reshape(jac_shape)[:3]
+            drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).linear
+        velocity = jacobian.dot(v_pin)
+        return PointKinematics(
+            position=_frozen(position),
+            velocity=_frozen(velocity),
+            jacobian=_frozen(self._jacobian_columns(jacobian)),
+            drift=_frozen(drift),
+        )
+
+    def forward_position(self, q: ArrayLike, frame_id: int) -> FloatArray:
+        """(3,) m, world position of a frame origin at joint positions q (n,)."""
+        q_pin = self._vector(q, "q")
+        fid = self._frame(frame_id)
+        pin.forwardKinematics(self._model, self._data, q_pin)
+        return _frozen(pin.updateFramePlacement(self._model, self._data, fid).translation.copy())
+
+    def translational_jacobian(self, q: ArrayLike, frame_id: int) -> FloatArray:
+        """(3, n) m/rad, world-aligned translational Jacobian of a frame origin at q."""
+        q_pin = self._vector(q, "q")
+        fid = self._frame(frame_id)
+        J6 = pin.computeFrameJacobian(self._model, self._data, q_pin, fid, _WORLD)
+        J = J6.reshape(6, self._n)[:3]  # (6,) when n == 1
+        return _frozen(np.array(self._jacobian_columns(J)))
+
+    # -- inertia --------------------------------------------------------------
+
+    def mass_matrix(self, q: ArrayLike) -> FloatArray:
+        """(n, n) kg m^2 (kg for prismatic joints), joint-space inertia M(q), symmetric."""
+        q_pin = self._vector(q, "q")
+        upper = np.triu(pin.crba(self._model, self._data, q_pin))
+        M = upper + np.triu(upper, 1).T
+        if self._to_pin is not None:
+            M = M[np.ix_(self._to_pin, self._to_pin)]
+        return _frozen(np.array(M))
+
+    def effective_mass(self, q: ArrayLike, frame_id: int, direction: ArrayLike) -> float:
+        """Effective mass (kg) of a frame origin along a direction: (u^T J M^-1 J^T u)^-1.
+
+        Args:
+            q: (n,) joint positions.
+            frame_id: frame whose origin is the contact point.
+            direction: (3,) world direction; normalised here, so any non-zero length works.
+
+        Raises:
+            ModelError: zero direction, M(q) not positive definite, or a singular
+                direction: u^T J M^-1 J^T u <= SINGULAR_DIRECTION_RATIO times the
+                largest eigenvalue of J M^-1 J^T (the joints cannot move the point
+                along u, so its effective mass is unbounded). Callers that need a
+                number there should fall back to the ISO value M/2 + payload.
+        """
+        u = np.asarray(direction, dtype=np.float64)
+        norm = float(np.linalg.norm(u)) if u.shape == (3,) else math.nan
+        if not (math.isfinite(norm) and norm > 1e-12):
+            raise ModelError(f"direction must be a finite non-zero 3-vector, got {u.tolist()}")
+        u = u / norm
+        J = self.translational_jacobian(q, frame_id)
+        M = self.mass_matrix(q)
+        try:
+            L = np.linalg.cholesky(M)
+        except np.linalg.LinAlgError:
+            raise ModelError(
+                f"{self._urdf_path}: mass matrix at q={np.asarray(q).tolist()} is not positive "
+                f"definite (eigenvalues {np.linalg.eigvalsh(M).tolist()}); "
+                f"give every moving link a positive mass and inertia"
+            ) from None
+        B = np.linalg.solve(L, J.T)  # (n, 3): J M^-1 J^T = B^T B
+        inv_mass = B.T @ B  # (3, 3) 1/kg
+        along = float(u @ inv_mass @ u)
+        largest = float(np.linalg.eigvalsh(inv_mass)[-1])
+        if not along > SINGULAR_DIRECTION_RATIO * largest or largest <= 0.0:
+            raise ModelError(
+                f"frame {self._frame_names[self._frame(frame_id)]!r} cannot move along "
+                f"{u.tolist()} at q={np.asarray(q).tolist()} (u^T J M^-1 J^T u = {along:.3g} "
+                f"1/kg vs largest {largest:.3g} 1/kg): the effective mass there is unbounded; "
+                f"use the ISO value M/2 + payload instead"
+            )
+        return 1.0 / along
+
+
+def _check_joint_names(names: list[str], movable: list[str], urdf: Path, what: str) -> None:
+    for name in names:
+        if name not in movable:
+            raise ModelError(
+                f"{urdf}: {what} names {name!r}, which is not a movable joint; "
+                f"{_close_matches(name, movable)}available joints are {movable}"
+            )

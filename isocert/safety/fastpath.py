@@ -1,0 +1,273 @@
+"""The compiled hot path of the safety filter: one control step in three numba kernels.
+
+The kernels are in ``isocert.safety.fastkernels``; this module holds their state and calls them.
+
+``isocert.safety.filter.SafetyFilter`` (hot path "numpy") is the reference; this module computes the
+same step (docs/method.md section 6, paper eqs. 7-13, 20-30) with the fewest Python calls:
+
+1. ``_pairs_kernel``: the boxes, pair geometry (eqs. 7-9), the bounds v_max, a_max along u_s
+   (12, 13), each pair's safe set (``safeset.make_safe_set``, inlined) and the cache key of
+   its normalised covering (``covering._key_scales``, inlined, same grid tables), looked up
+   in this filter's store of normalised coverings (a sorted array of key codes);
+2. ``_rows_kernel``: the covering scaled to SI, the barrier h and its weights, the ZCBF rows
+   (28, 29), v_up / contact / hazard logic, the fallback pair, and the QP matrices in DAQP's
+   form (H, f, active rows, bounds);
+3. DAQP (the same solver and warm start as ``qp.DaqpBackend``), then ``_guard_kernel``: the
+   box clip and the one-step guard.
+
+Rare branches (a covering not yet in the store, a relaxed re-solve, a safe set that
+``make_safe_set`` would refuse, a non-DAQP back end) call the reference code, so they behave
+exactly as the NumPy path. The two paths agree to rounding (tests/test_fastpath.py checks
+<= 1e-9 on random states and identical whole runs).
+
+Compiled functions are cached on disk (numba ``cache=True``, in ``__pycache__`` beside this
+file or NUMBA_CACHE_DIR): the first run in a fresh environment compiles for a few seconds
+(``benchmarks/filter_step.py`` reports it), later runs load in well under a second.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from isocert.safety import covering as _cov
+from isocert.safety import fastkernels as fk
+from isocert.safety.qp import DaqpBackend, QpProblem
+from isocert.safety.zcbf import PairGeometry
+
+if TYPE_CHECKING:
+    from isocert.model.robot import PointKinematics
+    from isocert.safety.filter import FilterResult, SafetyFilter
+
+FloatArray = NDArray[np.float64]
+REASONS = fk.REASONS
+
+
+def _result(**fields: Any) -> FilterResult:
+    """A ``FilterResult`` without the frozen dataclass's per-field ``object.__setattr__``
+    (2-3 us a step, 10 % of the compiled step): same class, same fields, still frozen."""
+    from isocert.safety.filter import FilterResult
+
+    r = object.__new__(FilterResult)
+    r.__dict__.update(fields)
+    return r
+
+
+class FastFilter:
+    """The compiled step of one ``SafetyFilter`` (its settings, pairs and limits), with the
+    store of normalised coverings it has met (``codes`` sorted, ``store`` (K, 4, m))."""
+
+    def __init__(self, owner: SafetyFilter) -> None:
+        self.owner = owner
+        pr, s = owner.pairs, owner.settings
+        self.P, self.n = len(pr.radius), int(owner.qdot_max.shape[0])
+        self.lim = np.ascontiguousarray(
+            np.stack([owner.qdot_max, owner.qddot_max, owner.q_lower, owner.q_upper])
+        )
+        self.ci = np.ascontiguousarray(pr.point_index, dtype=np.int64)
+        self.ri = np.ascontiguousarray(pr.region_index, dtype=np.int64)
+        self.radius = np.array(pr.radius, dtype=np.float64)  # a copy: set_sensing_bound writes it
+        self.true_radius = np.ascontiguousarray(pr.true_radius, dtype=np.float64)
+        self.v_pfl = np.ascontiguousarray(pr.v_pfl, dtype=np.float64)
+        nan = math.nan
+        self.cfg = np.array(
+            [
+                s.dt,
+                1.0 if s.braking_accel == "velocity_box" else 0.0,
+                0.0 if s.braking == "paper" else 1.0,
+                s.v_star,
+                1.0 if s.kind == "extended" else 0.0,
+                s.v_h_max,
+                nan if s.v_up is None else s.v_up,
+                nan if s.d_max is None else s.d_max,
+                s.lam,
+            ]
+        )
+        self.rcfg = np.array([s.gamma, s.dt])
+        self.gcfg = np.concatenate(
+            [[s.dt, self.cfg[2], s.v_star, 1.0 if s.discrete_guard else 0.0], self.v_pfl]
+        )
+        self.m = owner.cache.n
+        self.codes = np.zeros(0, dtype=np.int64)
+        self.store = np.zeros((0, 4, self.m))
+        n, P = self.n, self.P
+        self.slot = np.zeros(P, dtype=np.int64)
+        self.key = np.zeros((P, 5), dtype=np.int64)
+        self.H = np.zeros((n, n))
+        self.f = np.zeros(n)
+        self.upper = np.zeros(n + P)
+        self.lower = np.zeros(n + P)
+        self.C = np.zeros((P, n))
+        self.phi = np.zeros((P, n))
+        self.row_lower = np.zeros(P)
+
+    # -- store -------------------------------------------------------------------------
+
+    def _fill(self, p: int, ss: FloatArray) -> None:
+        """Put pair p's normalised covering into the store (from the shared cache, built on a
+        miss), checking that the compiled key equals ``covering.params_key``."""
+        f = self.owner
+        params = f.safe_set(p, float(ss[1, p]), float(ss[2, p]))
+        key = _cov.params_key(params, self.m)
+        nc = f.cache.normalised(params)
+        if key[2:] != tuple(int(x) for x in self.key[p]):
+            raise RuntimeError(  # an internal invariant, never bad input
+                f"fast path: compiled covering key {self.key[p].tolist()} != {key}"
+            )
+        code = fk.key_code(*key[2:])
+        i = int(np.searchsorted(self.codes, code))
+        if i < len(self.codes) and self.codes[i] == code:
+            return
+        entry = np.stack([nc.D, nc.a, nc.V, nc.b])[None]
+        self.codes = np.insert(self.codes, i, code)
+        self.store = np.concatenate([self.store[:i], entry, self.store[i:]])
+
+    def _resolve_slots(self, ss: FloatArray) -> bool:
+        """Fill the store for every pair without a slot; False if a key is beyond the
+        compiled grid (the caller then takes the reference step)."""
+        if np.any(self.slot == -2):
+            return False
+        for p in np.flatnonzero(self.slot < 0).tolist():
+            self._fill(p, ss)
+        codes = np.array([fk.key_code(*(int(x) for x in row)) for row in self.key], dtype=np.int64)
+        self.slot[:] = np.searchsorted(self.codes, codes)
+        return True
+
+    def pair_bounds(
+        self,
+        kin: PointKinematics,
+        qdot: FloatArray,
+        human_position: FloatArray,
+        human_velocity: FloatArray,
+        true_radius: bool,
+    ) -> tuple[PairGeometry, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``SafetyFilter.pair_bounds`` compiled (the loop's logging and checks use it)."""
+        P, n = self.P, self.n
+        geo = np.empty((10, P))
+        ss = np.empty((3, P))
+        uJ = np.empty((P, n))
+        fk.bounds_kernel(
+            kin.position, kin.velocity, kin.jacobian, kin.drift, qdot, self.lim, self.ci,
+            self.ri, human_position, human_velocity,
+            self.true_radius if true_radius else self.radius, self.cfg, geo, uJ, ss,
+        )  # fmt: skip
+        g = PairGeometry(geo[0], geo[1], geo[2], geo[3:6].T, geo[6:9].T, geo[9] != 0.0)
+        return g, uJ, ss[0], ss[1], ss[2]
+
+    # -- one step ----------------------------------------------------------------------
+
+    def _solve(self, k: int) -> tuple[FloatArray, int]:
+        """DAQP on the prepared problem with k rows: (x, exit flag); a solver exception is
+        recorded and becomes a failed solve (flag 0), as in ``SafetyFilter._solve``."""
+        n = self.n
+        try:
+            backend = self.owner.backend
+            assert isinstance(backend, DaqpBackend)
+            x, flag, _ = backend.solve_raw(
+                self.H, self.f, self.C[:k], self.upper[: n + k], self.lower[: n + k]
+            )
+        except Exception as exc:  # any solver fault must end in braking
+            self.owner.solver_errors.append(f"{type(exc).__name__}: {exc}")
+            return np.zeros(n), 0
+        return x, flag
+
+    def _solve_generic(
+        self, J_task: FloatArray, target: FloatArray, box: FloatArray, rows: bool
+    ) -> tuple[FloatArray, int]:
+        """Another back end (cvxpy, daqp-cold) through ``QpProblem``: (x, exit flag)."""
+        f, n = self.owner, self.n
+        C = self.phi.copy() if rows else np.zeros((0, n))
+        lower = self.row_lower.copy() if rows else np.zeros(0)
+        sol = f._solve(QpProblem(J_task, target, f.settings.lam, C, lower, box[0], box[1]))
+        flag = {"optimal": fk.OPTIMAL, "infeasible": -1}.get(sol.status, 0)
+        return np.array(sol.x, dtype=np.float64), flag
+
+    def step(
+        self,
+        kin: PointKinematics,
+        q: FloatArray,
+        qdot: FloatArray,
+        task_point: int,
+        xdd_des: FloatArray,
+        human_position: FloatArray,
+        human_velocity: FloatArray,
+        human_acceleration: FloatArray,
+    ) -> FilterResult | None:
+        """``SafetyFilter.step`` compiled; None where the caller must take the reference
+        step (a safe set make_safe_set refuses, which then raises there; a covering key
+        beyond the compiled grid)."""
+        f, P, n = self.owner, self.P, self.n
+        s = f.settings
+        J_task = kin.jacobian[task_point]
+        target = xdd_des - kin.drift[task_point]
+        box = np.empty((2, n))
+        geo = np.empty((10, P))
+        ss = np.empty((10, P))
+        fl = np.zeros((4, P), dtype=np.bool_)
+        uJ = np.empty((P, n))
+        within, bad, clipped, missing = fk.pairs_kernel(
+            kin.position, kin.velocity, kin.jacobian, kin.drift, q, qdot, self.lim, self.ci,
+            self.ri, human_position, human_velocity, self.radius, self.v_pfl, self.cfg,
+            self.codes, fk.GRID_DOWN, fk.GRID_UP, J_task, target, box, geo, uJ, ss, fl, self.slot,
+            self.key, self.H, self.f, self.upper, self.lower,
+        )  # fmt: skip
+        if bad >= 0:
+            return None
+        zeros = np.zeros(P)
+        # The owner's back end, read every step (a caller may swap it).
+        backend = f.backend
+        fast_qp = isinstance(backend, DaqpBackend) and backend._warm
+        if not s.enabled or not (f._previous_infeasible or within):
+            x, flag = self._solve(0) if fast_qp else self._solve_generic(J_task, target, box, False)
+            nominal, _ = fk.finish_kernel(x, flag, box, geo, uJ, ss, fl, geo, self.gcfg)
+            if nominal:
+                x = np.zeros(n)
+                fk.finish_kernel(x, fk.OPTIMAL, box, geo, uJ, ss, fl, geo, self.gcfg)
+            return _result(
+                qddot=x, d=geo[0], v_rel=geo[1], h=zeros, v_max=ss[1], a_max=ss[2],
+                active=fl[0], inside=fl[1], slack=zeros, fallback=False, fallback_pair=-1,
+                fallback_reason="", infeasible=nominal != 0, outside_covering=False,
+                a_max_clipped=clipped, status=fk.STATUS[nominal],
+            )  # fmt: skip
+        if missing and not self._resolve_slots(ss):
+            return None
+        out = np.empty((3, P))
+        brake, reason, k, outside, worst = fk.rows_kernel(
+            geo, uJ, ss, self.slot, self.store, self.ri, human_acceleration, self.rcfg,
+            f._previous_infeasible, fl, out, self.C, self.upper, self.lower, self.row_lower,
+            self.phi,
+        )  # fmt: skip
+        common: dict[str, Any] = dict(
+            d=geo[0], v_rel=geo[1], h=out[0], v_max=ss[1], a_max=ss[2], active=fl[0],
+            inside=fl[1], outside_covering=outside, a_max_clipped=clipped,
+        )  # fmt: skip
+        lb, ub = box[0], box[1]
+        if brake >= 0:
+            f._previous_infeasible = False
+            return f._brake(brake, uJ, lb, ub, False, fk.REASONS[reason], "skipped", common)
+        x, flag = self._solve(k) if fast_qp else self._solve_generic(J_task, target, box, True)
+        code, exit_pair = fk.finish_kernel(x, flag, box, geo, uJ, ss, fl, out, self.gcfg)
+        status: str = fk.STATUS[code]
+        infeasible, slack = code != 0, zeros
+        if infeasible:
+            problem = QpProblem(
+                J_task, target, s.lam, self.phi.copy(), self.row_lower.copy(), lb, ub
+            )
+            relaxed = f._solve(problem, relaxed=True)
+            f._previous_infeasible = True
+            status = f"{status}/relaxed {relaxed.status}"
+            if relaxed.status != "optimal":
+                return f._brake(worst, uJ, lb, ub, True, "relaxed QP failed", status, common)
+            x, slack = np.array(relaxed.x, dtype=np.float64), relaxed.slack
+            _, exit_pair = fk.finish_kernel(x, fk.OPTIMAL, box, geo, uJ, ss, fl, out, self.gcfg)
+        if exit_pair >= 0:
+            return f._brake(
+                exit_pair, uJ, lb, ub, infeasible, "predicted to leave S", status, common
+            )
+        return _result(
+            qddot=x, slack=slack, fallback=False, fallback_pair=-1, fallback_reason="",
+            infeasible=infeasible, status=status, **common,
+        )  # fmt: skip

@@ -1,0 +1,240 @@
+"""The control loop: reference -> nominal PD -> safety filter -> plant, logged every step.
+
+The plant is pluggable: :class:`KinematicPlant` integrates qdot += qddot dt, q += qdot dt
+(the paper's ideal kinematic simulation, usable without PyBullet); ``isocert.sim.world`` wraps
+PyBullet plants with the same interface. The controller sees the *estimated* human
+(camera + Kalman filter); every check is made on the *true* motion.
+
+Methods (what a cell is compared against, docs/method.md section 9) are objects of
+``isocert.methods`` (the :class:`~isocert.methods.base.Method` protocol): each step the
+method gives the reference and the rate of the reference clock, and may replace the
+filter's qddot (a protective stop). The loop knows no method by name.
+
+Cycle time, defined once for every method: the first time at which the run's reference has
+finished AND the task point is within ``CYCLE_TOLERANCE_M`` of the final waypoint, moving
+slower than ``CYCLE_SPEED_M_S``. A run that lags its reference is charged for the lag; a run
+that never gets there within the horizon is reported as not completed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from isocert.methods.base import Method, StepState
+from isocert.model.robot import RobotModel
+from isocert.safety.filter import SafetyFilter
+from isocert.sim.control import Reference, nominal_acceleration
+
+FloatArray = NDArray[np.float64]
+
+CYCLE_TOLERANCE_M = 0.005
+CYCLE_SPEED_M_S = 0.05
+#: Extra time simulated after the cycle is complete (lets a contact or a stop show) [s].
+SETTLE_S = 0.2
+
+
+class Plant(Protocol):
+    """What executes the filter's joint accelerations."""
+
+    def step(
+        self, q: FloatArray, qdot: FloatArray, qddot: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Advance one control period; returns the new (q, qdot) (rad, rad/s)."""
+        ...
+
+
+@dataclass
+class KinematicPlant:
+    """Ideal joint-velocity execution: qdot += qddot dt, q += qdot dt (semi-implicit Euler)."""
+
+    dt: float
+
+    def step(
+        self, q: FloatArray, qdot: FloatArray, qddot: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        qdot_next = qdot + qddot * self.dt
+        return q + qdot_next * self.dt, qdot_next
+
+
+@dataclass(frozen=True)
+class HumanTrack:
+    """Human motion at the control rate, (T, R, 3) per array: true and as estimated;
+    ``seen_bound`` (T, R) m bounds |true - seen position| (None: no bound, ideal sensing),
+    and the controller widens every region by it (``SafetyFilter.set_sensing_bound``)."""
+
+    true_position: FloatArray
+    true_velocity: FloatArray
+    seen_position: FloatArray
+    seen_velocity: FloatArray
+    seen_acceleration: FloatArray
+    seen_bound: FloatArray | None = None
+
+    @property
+    def steps(self) -> int:
+        return int(self.true_position.shape[0])
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything one run needs besides the plant."""
+
+    method: Method
+    robot: RobotModel
+    frame_ids: tuple[int, ...]  # control points' frames
+    task_point: int  # index of the task frame among the control points
+    reference: Reference
+    q0: FloatArray
+    dt: float
+    kp: float
+    kd: float
+    horizon_steps: int
+    gamma: float | None = None
+
+
+#: ``RunLog.extra`` keys of the PyBullet distance series (m): the minimum over every robot
+#: link per region, and one series per (region, link) that came near
+#: (``geom_link_d.<region id>@<link>``; region ids cannot hold '@').
+GEOM_SERIES_PREFIX = "geom_d."
+LINK_SERIES_PREFIX = "geom_link_d."
+#: ``geom_link_n.<region id>@<link>.<x|y|z>``: the unit contact normal from the region's
+#: sphere toward that link (world frame), logged beside its distance (not written to CSV).
+LINK_NORMAL_PREFIX = "geom_link_n."
+
+
+@dataclass
+class RunLog:
+    """Time series of one run (T steps, n joints, P pairs). Units: s, rad, m, m/s.
+
+    ``extra`` holds series logged beside the controller's, each (T,): with PyBullet
+    ``geom_d.<region id>`` and ``geom_link_d.<region id>@<link>`` (signed distances, m)."""
+
+    t: FloatArray
+    q: FloatArray  # (T, n)
+    qdot: FloatArray  # (T, n)
+    x_task: FloatArray  # (T, 3)
+    x_ref: FloatArray  # (T, 3) the run's own reference (as the method played it)
+    x_nominal: FloatArray  # (T, 3) the unscaled nominal reference at t
+    d: FloatArray  # (T, P) true surface distance (point model)
+    v_rel: FloatArray  # (T, P) true relative velocity
+    v_max: FloatArray  # (T, P) along the true u_s
+    a_max: FloatArray  # (T, P)
+    h: FloatArray  # (T, P) the controller's barrier value
+    active: NDArray[np.bool_]  # (T, P)
+    fallback: NDArray[np.bool_]  # (T,)
+    infeasible: NDArray[np.bool_]  # (T,)
+    outside_covering: NDArray[np.bool_]  # (T,)
+    a_max_clipped: NDArray[np.bool_]  # (T,)
+    ssm_stop: NDArray[np.bool_]  # (T,)
+    slack_max: FloatArray  # (T,)
+    fallback_reason: NDArray[np.object_]  # (T,) str, "" when no fallback
+    cycle_time_s: float | None = None
+    steps: int = 0
+    extra: dict[str, FloatArray] = field(default_factory=dict)
+
+    def trim(self) -> None:
+        """Cut every array to the steps actually run."""
+        k, T = self.steps, self.t.shape[0]
+        for name, value in list(vars(self).items()):
+            if isinstance(value, np.ndarray) and value.shape[:1] == (T,):
+                setattr(self, name, value[:k])
+        self.extra = {key: v[:k] for key, v in self.extra.items()}
+
+
+def _empty_log(T: int, n: int, P: int) -> RunLog:
+    f = np.zeros
+    return RunLog(
+        t=f(T), q=f((T, n)), qdot=f((T, n)), x_task=f((T, 3)), x_ref=f((T, 3)),
+        x_nominal=f((T, 3)), d=f((T, P)), v_rel=f((T, P)), v_max=f((T, P)), a_max=f((T, P)),
+        h=f((T, P)), active=f((T, P), bool), fallback=f(T, bool), infeasible=f(T, bool),
+        outside_covering=f(T, bool), a_max_clipped=f(T, bool), ssm_stop=f(T, bool),
+        slack_max=f(T), fallback_reason=np.full(T, "", dtype=object),
+    )  # fmt: skip
+
+
+def run(
+    spec: RunSpec,
+    safety: SafetyFilter,
+    human: HumanTrack,
+    plant: Plant,
+    *,
+    on_step: Callable[[int, FloatArray], None] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> RunLog:
+    """Run one method for at most ``spec.horizon_steps`` steps; stops early once the cycle
+    is complete (plus ``SETTLE_S``). ``on_step(k, q)`` lets a PyBullet world log geometric
+    distances at the executed configuration; ``progress(k)`` is called every 100 steps."""
+    robot, dt = spec.robot, spec.dt
+    T = min(spec.horizon_steps, human.steps)
+    n, P = robot.n, len(safety.pairs.radius)
+    log = _empty_log(T, n, P)
+    q, qdot = np.array(spec.q0, dtype=float), np.zeros(n)
+    ref_clock = 0.0
+    ref_end = spec.reference.duration_s  # the clock runs in reference time
+    method = spec.method.start(spec.reference, T)
+    final = spec.reference.final_position
+    done_at: int | None = None
+    settle_steps = round(SETTLE_S / dt)
+    # Ideal sensing and no guard band: the filter's own pair states are the true ones.
+    ideal = (
+        np.array_equal(human.seen_position, human.true_position)
+        and np.array_equal(human.seen_velocity, human.true_velocity)
+        and np.array_equal(safety.pairs.radius, safety.pairs.true_radius)
+        and (human.seen_bound is None or not np.any(human.seen_bound))
+    )
+    for k in range(T):
+        t = k * dt
+        kin = robot.point_kinematics(q, qdot, spec.frame_ids)
+        x, xd = kin.position[spec.task_point], kin.velocity[spec.task_point]
+        state = StepState(k, dt, ref_clock, kin, spec.task_point, q, qdot, human, safety)
+        ref, rate = method.reference(state)
+        xdd_des = nominal_acceleration(x, xd, ref, spec.kp, spec.kd)
+        if human.seen_bound is not None:
+            safety.set_sensing_bound(human.seen_bound[k])
+        result = safety.step(
+            kin, q, qdot, spec.task_point, xdd_des,
+            human.seen_position[k], human.seen_velocity[k], human.seen_acceleration[k],
+        )  # fmt: skip
+        qddot, stop = method.command(state, result.qddot)
+        if P and ideal and result.d.shape[0] == P:  # the controller saw the truth
+            log.d[k], log.v_rel[k] = result.d, result.v_rel
+            log.v_max[k], log.a_max[k] = result.v_max, result.a_max
+            log.h[k], log.active[k] = result.h, result.active
+        elif P:
+            geo, _, _, v_max_t, a_max_t = safety.pair_bounds(
+                kin, qdot, human.true_position[k], human.true_velocity[k], true_radius=True
+            )
+            log.d[k], log.v_rel[k], log.v_max[k], log.a_max[k] = geo.d, geo.v, v_max_t, a_max_t
+            log.h[k], log.active[k] = result.h, result.active
+        log.t[k], log.q[k], log.qdot[k], log.x_task[k] = t, q, qdot, x
+        log.x_ref[k] = ref.position
+        log.x_nominal[k] = spec.reference.sample(t).position
+        log.fallback[k], log.infeasible[k] = result.fallback, result.infeasible
+        log.fallback_reason[k] = result.fallback_reason
+        log.outside_covering[k], log.a_max_clipped[k] = (
+            result.outside_covering,
+            result.a_max_clipped,
+        )
+        log.ssm_stop[k] = stop
+        log.slack_max[k] = float(result.slack.max()) if result.slack.size else 0.0
+        if on_step is not None:
+            on_step(k, q)
+        if progress is not None and k % 100 == 0:
+            progress(k)
+        ref_clock += rate * dt
+        if done_at is None and ref_clock >= ref_end:
+            near = float(np.linalg.norm(x - final)) <= CYCLE_TOLERANCE_M
+            if near and float(np.linalg.norm(xd)) <= CYCLE_SPEED_M_S:
+                done_at = k
+                log.cycle_time_s = t
+        log.steps = k + 1
+        if done_at is not None and k - done_at >= settle_steps:
+            break
+        q, qdot = plant.step(q, qdot, qddot)
+    log.extra.update(method.series(log.steps))
+    log.trim()
+    return log

@@ -1,0 +1,629 @@
+"""PyBullet world of a cell: the robot's collision geometry and the human regions as spheres.
+
+The controller works on a point model (control-point spheres against region spheres). This
+module measures what that model leaves out: the signed distance between ANY robot link's
+collision geometry and each human sphere, from PyBullet's GJK/EPA (negative = penetration
+depth). A geometric contact is a distance <= 0.
+
+Two ways to execute the filter's joint accelerations (the cell's ``sim.mode``):
+
+- ``kinematic``: ``loop.KinematicPlant`` (qdot += qddot dt, q += qdot dt), as in the paper;
+  PyBullet only measures distances;
+- ``dynamic``: PyBullet's joint velocity motors track qdot + qddot dt with at most the URDF
+  effort, with gravity and the URDF inertias, one ``stepSimulation`` per control period.
+  PyBullet also enforces the URDF position limits as hard stops. Where the motors cannot
+  do what the filter asked (effort, hard stop), the plant records it (``DynamicPlant``).
+
+The human spheres are kinematic: massless, moved every step to the TRUE human positions, and
+excluded from collision response, so the robot passes through a person: a contact is
+measured, not simulated, and the speed and energy the checks compute are those of the
+unobstructed robot. Robot collision margins are set to zero so that distances are those of
+the URDF shapes (Bullet's default 1 mm margin would make every distance 1 mm short).
+
+Every PyBullet call names its ``physicsClientId``: worlds are independent and may coexist.
+A world is not thread-safe. Units: SI (m, s, rad, N m; m and N for prismatic joints).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from isocert.errors import ModelError
+from isocert.model.build import Cell
+from isocert.model.robot import RobotModel
+from isocert.safety.filter import SafetyFilter
+from isocert.sim.loop import (
+    GEOM_SERIES_PREFIX,
+    LINK_NORMAL_PREFIX,
+    LINK_SERIES_PREFIX,
+    HumanTrack,
+    KinematicPlant,
+    Plant,
+    RunLog,
+    RunSpec,
+    run,
+)
+from isocert.sim.pybullet_quiet import pb
+
+__all__ = [
+    "DEFAULT_MAX_DISTANCE_M",
+    "DEFAULT_MOTOR_FORCE",
+    "GRAVITY_M_S2",
+    "DynamicPlant",
+    "JointState",
+    "Mode",
+    "PyBulletSession",
+    "PyBulletWorld",
+    "geometric_extra",
+    "make_plant",
+    "open_session",
+    "run_in_pybullet",
+    "world_logger",
+]
+
+FloatArray = NDArray[np.float64]
+Mode = Literal["kinematic", "dynamic"]
+OnStep = Callable[[int, FloatArray], None]
+
+#: Distances beyond this are not resolved: ``distances`` reports this value instead [m].
+DEFAULT_MAX_DISTANCE_M = 0.5
+#: Motor force limit for joints whose URDF gives no positive effort [N m or N].
+DEFAULT_MOTOR_FORCE = 500.0
+GRAVITY_M_S2 = (0.0, 0.0, -9.81)
+#: Constraint solver run to this residual, within this many iterations. PyBullet's default
+#: (1e-7, 50) leaves ~1e-3 rad/s of motor velocity error per step on the UR5 and the Panda,
+#: which the plant then integrates (its next target starts from the measured velocity) into
+#: a joint drift of ~0.1 rad/s per second; at 1e-12 the error is ~3e-6 rad/s, at the same cost.
+SOLVER_RESIDUAL = 1e-12
+SOLVER_ITERATIONS = 500
+#: A motor whose torque reaches this fraction of its limit counts as saturated.
+SATURATION_FRACTION = 0.999
+_MODES: tuple[Mode, ...] = ("kinematic", "dynamic")
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class JointState:
+    """Actuated joints in ``RobotModel.joint_names`` order, each (n,).
+
+    ``torque`` is the motor torque (N m, N for prismatic joints) applied during the last
+    ``stepSimulation``; zero before the first one and after a reset.
+    """
+
+    q: FloatArray
+    qdot: FloatArray
+    torque: FloatArray
+
+
+class PyBulletWorld:
+    """One PyBullet DIRECT client with the robot (fixed base) and one sphere per region.
+
+    Args:
+        robot: the cell's robot; its URDF, base position, actuated joints (mapped to PyBullet
+            joints by name) and locked joints (held at their positions) are used.
+        radii_m: (R,) sphere radius r_h of each human region, m, > 0.
+        dt: control period, s, > 0 (PyBullet's time step).
+        gravity: gravity along -z in the dynamic simulation (distances do not depend on it).
+
+    Raises:
+        ModelError: bad radii or dt, a URDF PyBullet cannot load, or a joint of the robot
+            model that the URDF loaded by PyBullet does not have.
+    """
+
+    def __init__(
+        self, robot: RobotModel, radii_m: Sequence[float], *, dt: float, gravity: bool = True
+    ) -> None:
+        radii = np.asarray(radii_m, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(radii)) or np.any(radii <= 0.0):
+            raise ModelError(
+                f"human sphere radii must be finite and > 0 m, got {radii.tolist()}; "
+                f"give each region a positive radius"
+            )
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ModelError(f"the time step dt must be finite and > 0 s, got {dt}")
+        self._dt = float(dt)
+        self._n = robot.n
+        # The joint positions the world was last given or reached (None: unknown), so that
+        # the per-step logger need not ask PyBullet for its joint states.
+        self._held_q: FloatArray | None = None
+        self._cid: int | None = int(pb.connect(pb.DIRECT))
+        if self._cid < 0:
+            self._cid = None
+            raise ModelError("PyBullet could not open a DIRECT physics client")
+        try:
+            self._load(robot, radii, gravity)
+        except BaseException:
+            self.close()
+            raise
+
+    def _load(self, robot: RobotModel, radii: FloatArray, gravity: bool) -> None:
+        cid = self.client_id
+        pb.setGravity(*(GRAVITY_M_S2 if gravity else (0.0, 0.0, 0.0)), physicsClientId=cid)
+        pb.setTimeStep(self._dt, physicsClientId=cid)
+        pb.setPhysicsEngineParameter(
+            numSolverIterations=SOLVER_ITERATIONS,
+            solverResidualThreshold=SOLVER_RESIDUAL,
+            physicsClientId=cid,
+        )
+        try:
+            body = pb.loadURDF(
+                str(robot.urdf_path),
+                basePosition=robot.base_position.tolist(),
+                useFixedBase=True,
+                # the URDF inertias, not ones PyBullet would compute from collision shapes
+                flags=pb.URDF_USE_INERTIA_FROM_FILE,
+                physicsClientId=cid,
+            )
+        except pb.error as exc:
+            raise ModelError(f"PyBullet cannot load {robot.urdf_path}: {exc}") from None
+        self._body = int(body)
+        index: dict[str, int] = {}
+        effort: dict[str, float] = {}
+        links: list[str] = []
+        for j in range(pb.getNumJoints(body, physicsClientId=cid)):
+            info = pb.getJointInfo(body, j, physicsClientId=cid)
+            name = info[1].decode("utf-8")
+            links.append(info[12].decode("utf-8"))
+            if info[2] in (pb.JOINT_REVOLUTE, pb.JOINT_PRISMATIC):
+                index[name] = j
+                effort[name] = float(info[10])
+        base = pb.getBodyInfo(body, physicsClientId=cid)[0].decode("utf-8")
+        self._link_names = (base, *links)  # link index -1 (the base), then 0..
+        missing = [name for name in (*robot.joint_names, *robot.locked) if name not in index]
+        if missing:
+            raise ModelError(
+                f"PyBullet loaded {robot.urdf_path} without the joints {missing} of the robot "
+                f"model; its movable joints are {sorted(index)}"
+            )
+        self._joints = tuple(index[name] for name in robot.joint_names)
+        force = np.array([effort[name] for name in robot.joint_names])
+        force[~(np.isfinite(force) & (force > 0.0))] = DEFAULT_MOTOR_FORCE
+        self._force = _frozen(force)
+        self._locked = tuple((index[name], value) for name, value in robot.locked.items())
+        locked_force = [effort[name] for name in robot.locked]
+        locked_force = [
+            f if math.isfinite(f) and f > 0.0 else DEFAULT_MOTOR_FORCE for f in locked_force
+        ]
+        for j, value in self._locked:
+            pb.resetJointState(body, j, value, 0.0, physicsClientId=cid)
+        if self._locked:  # brakes for the dynamic simulation; motor settings persist
+            pb.setJointMotorControlArray(
+                body,
+                [j for j, _ in self._locked],
+                pb.POSITION_CONTROL,
+                targetPositions=[v for _, v in self._locked],
+                targetVelocities=[0.0] * len(self._locked),
+                forces=locked_force,
+                physicsClientId=cid,
+            )
+        for link in range(-1, len(links)):
+            pb.changeDynamics(
+                body, link, collisionMargin=0.0, linearDamping=0.0, angularDamping=0.0,
+                physicsClientId=cid,
+            )  # fmt: skip
+        spheres = []
+        for r in radii:
+            shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=float(r), physicsClientId=cid)
+            sphere = pb.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=cid
+            )
+            # group 0 / mask 0: no collision response; getClosestPoints ignores the filter
+            pb.setCollisionFilterGroupMask(sphere, -1, 0, 0, physicsClientId=cid)
+            spheres.append(int(sphere))
+        self._spheres = tuple(spheres)
+        self.last_normals: FloatArray = _frozen(np.zeros((len(spheres), len(self._link_names), 3)))
+        self.move_human(np.tile([0.0, 0.0, 1e3], (len(spheres), 1)))  # far until told
+
+    @classmethod
+    def from_cell(cls, cell: Cell, *, gravity: bool = True) -> PyBulletWorld:
+        """The world of a loaded cell: its robot, its regions' radii, its control period."""
+        return cls(
+            cell.robot,
+            [r.radius_m for r in cell.regions],
+            dt=cell.spec.controller.dt,
+            gravity=gravity,
+        )
+
+    # -- lifetime -------------------------------------------------------------
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if self._cid is not None:
+            cid, self._cid = self._cid, None
+            pb.disconnect(physicsClientId=cid)
+
+    def __enter__(self) -> PyBulletWorld:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    # -- attributes -----------------------------------------------------------
+
+    @property
+    def client_id(self) -> int:
+        if self._cid is None:
+            raise ModelError("this PyBulletWorld is closed; open a new one")
+        return self._cid
+
+    @property
+    def body_id(self) -> int:
+        return self._body
+
+    @property
+    def dt(self) -> float:
+        return self._dt
+
+    @property
+    def n(self) -> int:
+        return self._n
+
+    @property
+    def n_regions(self) -> int:
+        return len(self._spheres)
+
+    @property
+    def joint_indices(self) -> tuple[int, ...]:
+        """(n,) PyBullet joint index of each actuated joint, in the robot model's order."""
+        return self._joints
+
+    @property
+    def sphere_ids(self) -> tuple[int, ...]:
+        return self._spheres
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        """Link names by PyBullet link index + 1 (the base link first)."""
+        return self._link_names
+
+    @property
+    def motor_force(self) -> FloatArray:
+        """(n,) N m (N): velocity-motor force limits, URDF effort or ``DEFAULT_MOTOR_FORCE``."""
+        return self._force
+
+    # -- state ----------------------------------------------------------------
+
+    def _vector(self, x: ArrayLike, name: str) -> FloatArray:
+        v = np.asarray(x, dtype=np.float64)
+        if v.shape != (self._n,) or not np.all(np.isfinite(v)):
+            raise ModelError(
+                f"{name} must be {self._n} finite values (one per actuated joint), "
+                f"got shape {v.shape}: {np.ravel(v).tolist()}"
+            )
+        return v
+
+    def set_configuration(self, q: ArrayLike, qdot: ArrayLike | None = None) -> None:
+        """Reset the actuated joints to q (n,) rad (m) and qdot (n,) rad/s (default 0)."""
+        qv = self._vector(q, "q")
+        qd = np.zeros(self._n) if qdot is None else self._vector(qdot, "qdot")
+        self._held_q = None
+        pb.resetJointStatesMultiDof(
+            self._body,
+            list(self._joints),
+            targetValues=[[float(v)] for v in qv],
+            targetVelocities=[[float(v)] for v in qd],
+            physicsClientId=self.client_id,
+        )
+        self._held_q = qv.copy()
+
+    def holds(self, q: FloatArray) -> bool:
+        """True when the actuated joints are known to be at q (n,) rad: the world was last
+        reset to q or stepped to it (what ``np.array_equal(state().q, q)`` says, without a
+        PyBullet call)."""
+        return self._held_q is not None and np.array_equal(self._held_q, q)
+
+    def state(self) -> JointState:
+        """The actuated joints' positions, velocities and last motor torques."""
+        states = pb.getJointStates(self._body, self._joints, physicsClientId=self.client_id)
+        a = np.array([(s[0], s[1], s[3]) for s in states], dtype=np.float64)  # (n, 3)
+        return JointState(_frozen(a[:, 0].copy()), _frozen(a[:, 1].copy()), _frozen(a[:, 2]))
+
+    def move_human(self, positions: ArrayLike) -> None:
+        """Move the region spheres' centres to positions (R, 3) m, world frame."""
+        p = np.asarray(positions, dtype=np.float64)
+        if p.shape != (self.n_regions, 3) or not np.all(np.isfinite(p)):
+            raise ModelError(
+                f"human positions must be ({self.n_regions}, 3) finite values in m, "
+                f"got shape {p.shape}"
+            )
+        cid = self.client_id
+        for sphere, c in zip(self._spheres, p.tolist(), strict=True):
+            pb.resetBasePositionAndOrientation(sphere, c, (0.0, 0.0, 0.0, 1.0), physicsClientId=cid)
+
+    def distances(self, max_distance: float = DEFAULT_MAX_DISTANCE_M) -> FloatArray:
+        """(R,) m: per region, the minimum signed distance between any robot link's collision
+        geometry and the region's sphere (negative = penetration depth); ``max_distance``
+        where nothing is closer than that (a link without collision geometry never counts).
+        """
+        return _frozen(self.link_distances(max_distance).min(axis=1))
+
+    def link_distances(self, max_distance: float = DEFAULT_MAX_DISTANCE_M) -> FloatArray:
+        """(R, L) m: per region and robot link (``link_names`` order, the base first), the
+        signed distance between that link's collision geometry and the region's sphere,
+        ``max_distance`` where it is farther (or the link has no collision geometry)."""
+        if not (math.isfinite(max_distance) and max_distance > 0.0):
+            raise ModelError(f"max_distance must be finite and > 0 m, got {max_distance}")
+        cid = self.client_id
+        out = np.full((self.n_regions, len(self._link_names)), float(max_distance))
+        normals = np.zeros((self.n_regions, len(self._link_names), 3))
+        for r, sphere in enumerate(self._spheres):
+            # each point: linkIndexA is field 3 (-1 = base), contactNormalOnB field 7 (from
+            # the sphere toward the robot), contactDistance field 8
+            for p in pb.getClosestPoints(self._body, sphere, max_distance, physicsClientId=cid):
+                col = int(p[3]) + 1
+                if float(p[8]) < out[r, col]:
+                    out[r, col] = float(p[8])
+                    normals[r, col] = p[7]
+        self.last_normals = _frozen(normals)
+        return _frozen(np.minimum(out, max_distance))
+
+    def drive(self, target_velocity: ArrayLike) -> JointState:
+        """One ``stepSimulation`` with the actuated joints' velocity motors at target_velocity
+        (n,) rad/s, each limited by ``motor_force``; locked joints are held by position motors
+        (their URDF effort) at their locked positions.
+        """
+        target = self._vector(target_velocity, "target velocity")
+        cid = self.client_id
+        pb.setJointMotorControlArray(
+            self._body,
+            list(self._joints),
+            pb.VELOCITY_CONTROL,
+            targetVelocities=target.tolist(),
+            forces=self._force.tolist(),
+            physicsClientId=cid,
+        )
+        self._held_q = None
+        pb.stepSimulation(physicsClientId=cid)
+        after = self.state()
+        self._held_q = np.array(after.q)
+        return after
+
+
+class DynamicPlant:
+    """``loop.Plant`` through PyBullet's velocity motors: target qdot + qddot dt, one step.
+
+    The world is reset to the (q, qdot) it is given whenever they differ from its own state
+    (the first step, or a caller that integrates elsewhere). Per call it records whether a
+    motor hit its force limit and the tracking error max |qdot_next - target| (rad/s).
+
+    Raises (from ``step``): ModelError if the simulation returns a non-finite state.
+    """
+
+    def __init__(self, world: PyBulletWorld) -> None:
+        self.world = world
+        self.saturated: list[bool] = []
+        self.tracking_error: list[float] = []
+
+    def step(
+        self, q: FloatArray, qdot: FloatArray, qddot: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        world = self.world
+        now = world.state()
+        if not (np.array_equal(now.q, q) and np.array_equal(now.qdot, qdot)):
+            world.set_configuration(q, qdot)
+        target = np.asarray(qdot, dtype=np.float64) + np.asarray(qddot, dtype=np.float64) * world.dt
+        after = world.drive(target)
+        if not (np.all(np.isfinite(after.q)) and np.all(np.isfinite(after.qdot))):
+            raise ModelError(
+                f"the PyBullet step from q = {np.round(q, 6).tolist()} rad with target "
+                f"velocity {np.round(target, 6).tolist()} rad/s gave a non-finite state; "
+                f"check the URDF inertias and the time step dt = {world.dt} s"
+            )
+        limit = SATURATION_FRACTION * world.motor_force
+        self.saturated.append(bool(np.any(np.abs(after.torque) >= limit)))
+        self.tracking_error.append(float(np.max(np.abs(after.qdot - target))))
+        return np.array(after.q), np.array(after.qdot)
+
+
+def make_plant(world: PyBulletWorld, mode: str) -> Plant:
+    """The plant of ``sim.mode``: ``kinematic`` (ideal integration) or ``dynamic``."""
+    if mode == "kinematic":
+        return KinematicPlant(world.dt)
+    if mode == "dynamic":
+        return DynamicPlant(world)
+    raise ModelError(f"sim.mode must be one of {list(_MODES)}, got {mode!r}")
+
+
+def world_logger(
+    world: PyBulletWorld,
+    human_true_positions: ArrayLike,
+    *,
+    max_distance: float = DEFAULT_MAX_DISTANCE_M,
+    normals: FloatArray | None = None,
+) -> tuple[OnStep, FloatArray]:
+    """An ``on_step(k, q)`` hook for ``loop.run`` and the (T, R, L) array it fills, m;
+    ``normals`` (T, R, L, 3), if given, receives the contact normals (sphere toward link).
+
+    At step k it brings the robot to q (unless the world already holds q, as with the
+    dynamic plant, whose velocities a reset would erase), moves the spheres to the TRUE
+    positions ``human_true_positions[k]`` ((T, R, 3) m) and stores
+    ``world.link_distances()`` (R, L: every robot link, the base first) in row k. Rows of
+    steps not (yet) run are NaN: read the rows with ``geometric_extra``.
+    """
+    positions = np.asarray(human_true_positions, dtype=np.float64)
+    if positions.ndim != 3 or positions.shape[1:] != (world.n_regions, 3):
+        raise ModelError(
+            f"human positions must have shape (T, {world.n_regions}, 3) m, got {positions.shape}"
+        )
+    T = positions.shape[0]
+    series = np.full((T, world.n_regions, len(world.link_names)), np.nan)
+
+    def on_step(k: int, q: FloatArray) -> None:
+        if not 0 <= k < T:
+            raise ModelError(f"step {k} is outside the {T} steps of human motion given")
+        if not world.holds(q):
+            world.set_configuration(q)
+        world.move_human(positions[k])
+        series[k] = world.link_distances(max_distance)
+        if normals is not None:
+            normals[k] = world.last_normals
+
+    return on_step, series
+
+
+def geometric_extra(
+    series: FloatArray,
+    region_ids: Sequence[str],
+    steps: int,
+    link_names: Sequence[str] | None = None,
+    max_distance: float = DEFAULT_MAX_DISTANCE_M,
+) -> dict[str, FloatArray]:
+    """Series of the first ``steps`` rows of a (T, R, L) array of ``world_logger``:
+
+    - ``geom_d.<region id>`` (steps,) m: the minimum over every link;
+    - ``geom_link_d.<region id>@<link>`` (steps,) m: one per link that came closer than
+      ``max_distance`` to the region during those steps (the contact checks name the link).
+
+    ModelError if one of those rows was never logged."""
+    if series.ndim == 2:
+        series = series[:, :, None]
+    if series.ndim != 3 or series.shape[1] != len(region_ids) or not 0 <= steps <= len(series):
+        raise ModelError(
+            f"a ({steps}+, {len(region_ids)}, links) distance series is needed for regions "
+            f"{list(region_ids)}, got shape {series.shape}"
+        )
+    links = list(link_names or [f"link{i}" for i in range(series.shape[2])])
+    if len(links) != series.shape[2]:
+        raise ModelError(f"{series.shape[2]} links in the distance series, {len(links)} names")
+    head = series[:steps]
+    missing = np.flatnonzero(np.isnan(head).any(axis=(1, 2)))
+    if missing.size:
+        raise ModelError(
+            f"geometric distances were not logged at {missing.size} of {steps} steps "
+            f"(first: step {int(missing[0])}); pass the hook to loop.run as on_step"
+        )
+    out = {
+        f"{GEOM_SERIES_PREFIX}{rid}": _frozen(head[:, r].min(axis=1))
+        for r, rid in enumerate(region_ids)
+    }
+    for r, rid in enumerate(region_ids):
+        for i, link in enumerate(links):
+            s = head[:, r, i]
+            if s.size and float(s.min()) < max_distance:
+                out[f"{LINK_SERIES_PREFIX}{rid}@{link}"] = _frozen(s.copy())
+    return out
+
+
+@dataclass
+class PyBulletSession:
+    """A world, its plant and its logging hook for one run; close it (or use ``with``)."""
+
+    world: PyBulletWorld
+    plant: Plant
+    on_step: OnStep
+    distances: FloatArray  # (T, R, L) m, filled by on_step
+    region_ids: tuple[str, ...]
+    max_distance: float = DEFAULT_MAX_DISTANCE_M
+    normals: FloatArray | None = None  # (T, R, L, 3), filled by on_step
+    _closed: bool = field(default=False, repr=False)
+
+    def extra(self, steps: int) -> dict[str, FloatArray]:
+        """Series for ``RunLog.extra``, each (steps,): ``geom_d.<region id>`` and
+        ``geom_link_d.<region id>@<link>`` (m, see ``geometric_extra``) and, with
+        the dynamic plant, ``dyn.saturated`` (1 where a motor hit its force limit during the
+        step to k + 1) and ``dyn.tracking_error_rad_s`` (max |qdot - target| after it)."""
+        out = geometric_extra(
+            self.distances, self.region_ids, steps, self.world.link_names, self.max_distance
+        )
+        normals = self.normals
+        if normals is not None:
+            for r, rid in enumerate(self.region_ids):
+                for i, link in enumerate(self.world.link_names):
+                    if f"{LINK_SERIES_PREFIX}{rid}@{link}" not in out:
+                        continue
+                    for c, axis in enumerate("xyz"):
+                        out[f"{LINK_NORMAL_PREFIX}{rid}@{link}.{axis}"] = _frozen(
+                            normals[:steps, r, i, c].copy()
+                        )
+        if isinstance(self.plant, DynamicPlant):
+            for key, values in (
+                ("dyn.saturated", [float(s) for s in self.plant.saturated]),
+                ("dyn.tracking_error_rad_s", self.plant.tracking_error),
+            ):
+                a = np.zeros(steps)  # the last step may end the run before a plant step
+                m = min(steps, len(values))
+                a[:m] = values[:m]
+                out[key] = _frozen(a)
+        return out
+
+    def close(self) -> None:
+        self.world.close()
+
+    def __enter__(self) -> PyBulletSession:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def open_session(
+    cell: Cell,
+    human_true_positions: ArrayLike,
+    *,
+    mode: str | None = None,
+    max_distance: float = DEFAULT_MAX_DISTANCE_M,
+) -> PyBulletSession:
+    """A fresh world of ``cell`` with the plant of ``mode`` (default: the cell's
+    ``sim.mode``) and a hook logging distances to ``human_true_positions`` (T, R, 3) m,
+    regions in the cell's order."""
+    mode = cell.spec.sim.mode if mode is None else mode
+    if mode not in _MODES:
+        raise ModelError(f"sim.mode must be one of {list(_MODES)}, got {mode!r}")
+    world = PyBulletWorld.from_cell(cell, gravity=mode == "dynamic")
+    try:
+        T = np.asarray(human_true_positions).shape[0]
+        normals = np.zeros((T, world.n_regions, len(world.link_names), 3))
+        on_step, series = world_logger(
+            world, human_true_positions, max_distance=max_distance, normals=normals
+        )
+        return PyBulletSession(
+            world,
+            make_plant(world, mode),
+            on_step,
+            series,
+            tuple(r.id for r in cell.regions),
+            max_distance,
+            normals,
+        )
+    except BaseException:
+        world.close()
+        raise
+
+
+def run_in_pybullet(
+    spec: RunSpec,
+    safety: SafetyFilter,
+    human: HumanTrack,
+    cell: Cell,
+    *,
+    mode: str | None = None,
+    max_distance: float = DEFAULT_MAX_DISTANCE_M,
+    progress: Callable[[int], None] | None = None,
+) -> RunLog:
+    """``loop.run`` in a fresh PyBullet world of ``cell``; the returned log's ``extra``
+    holds the series of ``PyBulletSession.extra`` (``geom_d.<region id>`` and so on)."""
+    with open_session(cell, human.true_position, mode=mode, max_distance=max_distance) as s:
+        log = run(spec, safety, human, s.plant, on_step=s.on_step, progress=progress)
+        log.extra.update(s.extra(log.steps))
+    return log
