@@ -2,7 +2,7 @@
 #
 # Transcribed from /work/shared/reference/iso_ts_15066_annex_a.md, a reconstruction from public
 # sources that quote the standard (the standard itself is not reproduced). isocert reads this file
-# with isocert.model.regions.load_body_regions(), which converts every value to SI once, at load time.
+# with isocert.regions.load_body_regions(), which converts every value to SI once, at load time.
 #
 # Format. Every number is one flow mapping, with the value exactly as published:
 #   {value: <number>, unit: <published unit>, sources: "2+" | "1", table: A.2 | A.3 | A.4,
