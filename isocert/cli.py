@@ -111,7 +111,7 @@ def regions(
 ) -> None:
     """ISO/TS 15066 Annex A body regions, or the PFL limits (v_PFL, E_max) of a cell's regions."""
     if cell is None:
-        from isocert.model.regions import region_table
+        from isocert.model.regions_data import region_table
 
         rows = _run(region_table)
         if as_json:
@@ -120,7 +120,7 @@ def regions(
         _print_body_regions(rows)
         return
     from isocert.model.build import load_cell
-    from isocert.model.regions import cell_region_table
+    from isocert.model.regions_data import cell_region_table
 
     loaded = _run(lambda: load_cell(cell))
     limits = [r.limits.to_json() for r in loaded.regions]

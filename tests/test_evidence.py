@@ -193,7 +193,7 @@ def test_family_results_from_verdict() -> None:
 
 
 def test_overrides_are_compared_with_the_table() -> None:
-    from isocert.model.regions import region_limits
+    from isocert.model.regions_data import region_limits
 
     loose = region_limits(
         "arm", "lower_arms_and_wrist_joints", contact="transient", robot_mass_kg=10.0,
@@ -223,7 +223,7 @@ def test_overrides_are_compared_with_the_table() -> None:
 
 
 def _loose_limits(justification: str | None = None) -> dict[str, Any]:
-    from isocert.model.regions import region_limits
+    from isocert.model.regions_data import region_limits
 
     lim = region_limits(
         "arm", "lower_arms_and_wrist_joints", contact="transient", robot_mass_kg=10.0,

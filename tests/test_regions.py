@@ -10,17 +10,15 @@ from pathlib import Path
 import pytest
 
 from isocert.errors import ModelError
+from isocert.model.pfl_limits import limits_with_robot_mass
 from isocert.model.regions import (
-    limits_with_robot_mass,
-    load_body_regions,
     max_energy,
     pfl_speed,
     pressure_speed,
     reduced_mass,
-    region_limits,
-    region_table,
     robot_effective_mass_iso,
 )
+from isocert.model.regions_data import load_body_regions, region_limits, region_table
 
 EDITION = "ISO/TS 15066:2016"
 REGION_KEYS = [

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from isocert import __version__
-from isocert.model.regions import DATA_FILE
+from isocert.model.regions_data import DATA_FILE
 
 
 def body_regions_sha256() -> str:

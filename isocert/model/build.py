@@ -15,13 +15,8 @@ from numpy.typing import NDArray
 
 from isocert.errors import CellError, ModelError, UrdfError
 from isocert.model.cell import SAFE_NAME_RULE, CellSpec, is_safe_name, parse_cell, read_yaml
-from isocert.model.regions import (
-    ISO_ROBOT_MASS_SOURCE,
-    RegionLimits,
-    get_region,
-    region_limits,
-    robot_effective_mass_iso,
-)
+from isocert.model.regions import ISO_ROBOT_MASS_SOURCE, RegionLimits, robot_effective_mass_iso
+from isocert.model.regions_data import get_region, region_limits
 from isocert.model.robot import RobotModel, resolve_urdf_path
 from isocert.model.spheres import SphereModel, build_sphere_model
 
