@@ -339,7 +339,7 @@ def test_iso_robot_mass_when_the_cell_gives_none(tmp_path: Path) -> None:
     cell = load_cell(write_cell(tmp_path, data))
     moving = _urdf_moving_mass(UR5_URDF, {"base_link", "base"})
     assert cell.moving_mass_kg == pytest.approx(moving, rel=1e-9)
-    assert cell.moving_mass_kg == pytest.approx(16.99, abs=0.01)  # shared/reference/ur5.md
+    assert cell.moving_mass_kg == pytest.approx(16.99, abs=0.01)  # tests/data/reference/ur5.md
     assert cell.robot_mass_kg == pytest.approx(moving / 2 + 1.5, rel=1e-9)  # ISO/TS A.3
 
 

@@ -199,6 +199,7 @@ def test_finds_the_states_where_the_robot_cannot_brake(
     assert worst.margin_per_s == pytest.approx(worst.achievable_per_s - worst.required_per_s)
 
 
+@pytest.mark.suite
 def test_joint_rows_never_beat_the_single_row() -> None:
     """With two control points, a state near one pair's boundary can activate the other pair's
     row too; the LP with both rows can only be harder than the pair's own row alone."""

@@ -146,6 +146,7 @@ def handover_as_c3d(path: Path, take: RecordedTake) -> None:
     write_c3d(path, {k: v * 1000.0 for k, v in take.segments.items()}, take.rate_hz)
 
 
+@pytest.mark.suite
 def test_a_c3d_take_simulates_end_to_end_like_its_vicon_original(
     tmp_path: Path, shared_dir: Path
 ) -> None:

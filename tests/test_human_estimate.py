@@ -121,6 +121,7 @@ def test_noisy_velocity_much_better_than_finite_differences(source) -> None:
     assert kalman < 0.4 * naive
 
 
+@pytest.mark.suite
 def test_gaps_predict_only_and_never_nan(shared_dir: Path) -> None:
     take = read_vicon_csv(
         shared_dir / "data" / "human_motion" / "vicon" / "CollaborativeHammering" / "0.csv"

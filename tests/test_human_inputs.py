@@ -42,6 +42,7 @@ def handover(vicon: Path) -> RecordedTake:
 # ------------------------------------------------------------------ time placement
 
 
+@pytest.mark.suite
 def test_start_at_and_delay_on_a_real_take(handover: RecordedTake) -> None:
     plain = map_segments(handover, {"hand": "right_hand"})
     t = np.linspace(0.0, 5.0, 501)
@@ -94,6 +95,7 @@ def test_old_time_shift_key_is_refused_with_what_to_write(shift: float, hint: st
     assert hint in err.value.expected
 
 
+@pytest.mark.suite
 def test_start_at_in_a_cell_is_the_take_time_at_run_time_zero(
     tmp_path: Path, handover: RecordedTake
 ) -> None:
@@ -111,6 +113,7 @@ def test_start_at_in_a_cell_is_the_take_time_at_run_time_zero(
 # ------------------------------------------------------------------ plausibility
 
 
+@pytest.mark.suite
 def test_a_take_in_mm_declared_as_m_is_refused_naming_unit(tmp_path: Path, vicon: Path) -> None:
     text = (vicon / "HumanRobotHandover" / "0.csv").read_text(encoding="utf-8-sig").splitlines()
     text[4] = text[4].replace("mm", "m")
@@ -121,6 +124,7 @@ def test_a_take_in_mm_declared_as_m_is_refused_naming_unit(tmp_path: Path, vicon
         map_segments(take, {"hand": "right_hand"})
 
 
+@pytest.mark.suite
 def test_bvh_in_mm_read_with_the_default_cm_is_refused(vicon: Path) -> None:
     take = read_bvh(vicon / "HumanRobotHandover" / "0.bvh", euler="extrinsic", rotation_order="ZXY")
     with pytest.raises(ModelError, match=r"check `unit` .read as cm"):
@@ -203,6 +207,7 @@ def test_a_marker_jump_is_a_warning_not_a_refusal() -> None:
         map_segments(fast, {"h": "hand"})
 
 
+@pytest.mark.suite
 def test_real_takes_are_plausible_and_one_point_has_no_spread(vicon: Path) -> None:
     for name in ("CollaborativeHammering", "HumanRobotHandover", "CollaborativeLifting"):
         take = read_vicon_csv(vicon / name / "0.csv")
@@ -332,6 +337,7 @@ def test_a_binary_file_is_named_not_shown(tmp_path: Path) -> None:
         read_vicon_csv(path)
 
 
+@pytest.mark.suite
 def test_old_bvh_cells_that_rolled_the_take_must_choose_up_axis(tmp_path: Path) -> None:
     data = _cell_data()
     data["human"]["motion"] = {

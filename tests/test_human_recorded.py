@@ -60,6 +60,7 @@ def tiny_vicon(units: str = "mm", bom: bool = True, cell: str = "1.0") -> str:
     return "\n".join(lines) + "\n"
 
 
+@pytest.mark.suite
 def test_vicon_takes_read(vicon: Path, hammering: RecordedTake, handover: RecordedTake) -> None:
     lifting = read_vicon_csv(vicon / "CollaborativeLifting" / "0.csv")
     for take, frames in ((hammering, 1710), (handover, 1454), (lifting, 930)):
@@ -72,6 +73,7 @@ def test_vicon_takes_read(vicon: Path, hammering: RecordedTake, handover: Record
     assert lifting.missing_frames("hip") == 147
 
 
+@pytest.mark.suite
 def test_vicon_positions_in_metres_and_gaps_never_zero(
     handover: RecordedTake, hammering: RecordedTake
 ) -> None:
@@ -148,11 +150,13 @@ def test_generic_csv_with_time_column_and_units(tmp_path: Path) -> None:
         )
 
 
+@pytest.mark.suite
 def test_unknown_segment_lists_the_available_ones(handover: RecordedTake) -> None:
     with pytest.raises(ModelError, match=r"unknown segment\(s\) \['right_wrist'\].*right_hand"):
         map_segments(handover, {"hand": "right_wrist"})
 
 
+@pytest.mark.suite
 def test_long_gaps_are_flagged_never_zero(hammering: RecordedTake) -> None:
     src = map_segments(hammering, {"hand": "left_hand", "arm": "right_elbow"})
     s = samples(src, 17.0)
@@ -174,12 +178,14 @@ def test_long_gaps_are_flagged_never_zero(hammering: RecordedTake) -> None:
     assert np.all(s.position[gap, 0] >= lo - 0.005) and np.all(s.position[gap, 0] <= hi + 0.005)
 
 
+@pytest.mark.suite
 def test_short_gap_interpolated_and_trusted(handover: RecordedTake) -> None:
     s = samples(map_segments(handover, {"hand": "right_hand"}), 14.0)
     assert s.valid.all()
     assert (s.gaps[0].gaps, s.gaps[0].interpolated_frames, s.gaps[0].flagged_s) == (1, 1, ())
 
 
+@pytest.mark.suite
 def test_interpolation_recovers_removed_frames(vicon: Path) -> None:
     take = read_vicon_csv(vicon / "CollaborativeLifting" / "0.csv")
     clean = take.segments["right_hand"]
@@ -219,6 +225,7 @@ def test_smoothing_spline_gain_and_consistent_derivatives() -> None:
     )
 
 
+@pytest.mark.suite
 def test_placement_transform(handover: RecordedTake) -> None:
     plain = map_segments(handover, {"hand": "left_hand"})
     place = Placement(
@@ -250,6 +257,7 @@ def test_placement_transform(handover: RecordedTake) -> None:
         Placement(scale=0.0)
 
 
+@pytest.mark.suite
 def test_beyond_the_end_hold_or_loop(handover: RecordedTake) -> None:
     end = handover.t[-1]
     hold = map_segments(handover, {"hand": "left_hand"}).sample(
@@ -267,11 +275,13 @@ def test_beyond_the_end_hold_or_loop(handover: RecordedTake) -> None:
     assert "seam jump" in looped.description
 
 
+@pytest.mark.suite
 def test_bvh_test_fixture_disagrees_with_its_header(vicon: Path) -> None:
     with pytest.raises(CellError, match=r"5 frame rows of 132 values.*got 19 rows of 133 values"):
         read_bvh(vicon / "Test" / "test.bvh")
 
 
+@pytest.mark.suite
 def test_bvh_single_point(vicon: Path) -> None:
     take = read_bvh(vicon / "SinglePoint" / "left_right.bvh")
     assert take.rate_hz == pytest.approx(100.0) and len(take.t) == 201
@@ -313,6 +323,7 @@ def test_bvh_forward_kinematics_by_hand(tmp_path: Path) -> None:
     )
 
 
+@pytest.mark.suite
 def test_bvh_handover_matches_the_csv_take(vicon: Path, handover: RecordedTake) -> None:
     """The data set's BVH is the CSV take retargeted (T-pose bone lengths, filtered, gap rows
     dropped): in mm, Y-up, angles from SciPy's extrinsic 'zxy'. BVH frame i is CSV frame i - 1."""

@@ -31,6 +31,7 @@ def vicon(shared_dir: Path) -> Path:
     return shared_dir / "data" / "human_motion" / "vicon"
 
 
+@pytest.mark.suite
 @pytest.mark.parametrize(
     ("take", "options", "frames", "segments"),
     [
@@ -61,6 +62,7 @@ def test_motion_summarises_every_shared_take(
     assert table.exit_code == 0 and "segments" in table.stdout
 
 
+@pytest.mark.suite
 def test_motion_numbers_match_an_independent_computation(vicon: Path) -> None:
     path = vicon / "CollaborativeHammering" / "0.csv"
     data = _strict(runner.invoke(app, ["motion", str(path), "--json"]).stdout)
@@ -86,6 +88,7 @@ def test_motion_numbers_match_an_independent_computation(vicon: Path) -> None:
     assert data["skeleton_height_m"] == pytest.approx(height)
 
 
+@pytest.mark.suite
 def test_motion_in_a_cell_draws_and_measures_the_closest_approach(
     vicon: Path, tmp_path: Path
 ) -> None:
@@ -116,6 +119,7 @@ def test_motion_in_a_cell_draws_and_measures_the_closest_approach(
     assert text.exit_code == 0 and "closest approach" in text.stdout
 
 
+@pytest.mark.suite
 def test_motion_wrong_unit_and_bad_files_exit_2(vicon: Path, tmp_path: Path) -> None:
     result = runner.invoke(app, ["motion", str(vicon / "HumanRobotHandover" / "0.bvh")])
     assert result.exit_code == 2

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 import yaml
 from typer.testing import CliRunner
 
@@ -37,6 +38,7 @@ def _min_distances(path: Path) -> dict[str, float]:
     return {r.name: r.min_distance_m for r in result.runs}
 
 
+@pytest.mark.suite
 def test_place_yields_a_placement_that_simulate_confirms(tmp_path: Path) -> None:
     target = 0.05
     args = ["place", str(HANDOVER_CELL), "--segment", "hand", "--target-distance", str(target)]
@@ -61,6 +63,7 @@ def test_place_yields_a_placement_that_simulate_confirms(tmp_path: Path) -> None
     assert '"meets_target": true' in json_out.stdout
 
 
+@pytest.mark.suite
 def test_place_refuses_what_it_cannot_place(tmp_path: Path) -> None:
     bad = runner.invoke(app, ["place", str(HANDOVER_CELL), "--segment", "left_foot"])
     assert bad.exit_code == 2 and "--segment" in bad.output

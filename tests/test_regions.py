@@ -54,8 +54,8 @@ def _table_rows(text: str, header_start: str) -> list[list[str]]:
 
 
 @pytest.fixture(scope="module")
-def reference(shared_dir: Path) -> str:
-    return (shared_dir / "reference" / "iso_ts_15066_annex_a.md").read_text(encoding="utf-8")
+def reference(reference_dir: Path) -> str:
+    return (reference_dir / "iso_ts_15066_annex_a.md").read_text(encoding="utf-8")
 
 
 # --- the data file against the reference note --------------------------------------------------

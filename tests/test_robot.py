@@ -40,8 +40,8 @@ def panda() -> RobotModel:
     return RobotModel.from_urdf(PANDA, joints=PANDA_ARM)
 
 
-def _ur5_reference(shared_dir: Path) -> str:
-    return (shared_dir / "reference" / "ur5.md").read_text(encoding="utf-8")
+def _ur5_reference(reference_dir: Path) -> str:
+    return (reference_dir / "ur5.md").read_text(encoding="utf-8")
 
 
 def _random_q(robot: RobotModel, rng: np.random.Generator) -> np.ndarray:
@@ -64,8 +64,8 @@ def _fd_jacobian(robot: RobotModel, q: np.ndarray, fid: int, h: float = 1e-6) ->
 # -- reference vectors ----------------------------------------------------------
 
 
-def test_ur5_fk_matches_reference_vectors(ur5: RobotModel, shared_dir: Path) -> None:
-    text = _ur5_reference(shared_dir)
+def test_ur5_fk_matches_reference_vectors(ur5: RobotModel, reference_dir: Path) -> None:
+    text = _ur5_reference(reference_dir)
     section = text.split("## Forward-kinematics test vectors")[1]
     number_list = r"(-?[\d.]+(?:,\s*-?[\d.]+)+)"
     rows = re.findall(rf"^\|\s*{number_list}\s*\|\s*{number_list}\s*\|$", section, flags=re.M)
@@ -103,8 +103,8 @@ def test_ur5_limits_and_order(ur5: RobotModel) -> None:
     assert dict(ur5.locked) == {}
 
 
-def test_ur5_moving_mass(ur5: RobotModel, shared_dir: Path) -> None:
-    text = _ur5_reference(shared_dir)
+def test_ur5_moving_mass(ur5: RobotModel, reference_dir: Path) -> None:
+    text = _ur5_reference(reference_dir)
     stated = float(re.search(r"Moving mass M = ([\d.]+) kg", text).group(1))  # type: ignore[union-attr]
     masses = text.split("## Masses (kg)")[1].split("##")[0]
     links = [

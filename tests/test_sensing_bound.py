@@ -37,6 +37,7 @@ def _violations(truth: HumanSamples, rate: float, noise: float, latency: float) 
     return int(np.sum((err > seen.position_bound) & tracked)), int(tracked.sum())
 
 
+@pytest.mark.suite
 @pytest.mark.parametrize(("rate", "noise", "latency"), CAMERAS)
 def test_the_true_position_lies_inside_the_bound_at_every_step(
     truth: HumanSamples, rate: float, noise: float, latency: float
@@ -45,6 +46,7 @@ def test_the_true_position_lies_inside_the_bound_at_every_step(
     assert steps > 5000 and bad == 0
 
 
+@pytest.mark.suite
 def test_the_bound_without_its_acceleration_term_is_violated(shared_dir: Path) -> None:
     cell = load_cell(DATA / "vicon_handover.yaml")
     truth = samples(motion_source(cell, 0), 12.0, 0.002)

@@ -131,6 +131,7 @@ def _raw_gap_frames(csv_path: Path, segment: str) -> int:
     return sum(1 for row in rows[5:] if len(row) > col and row[col].strip() == "")
 
 
+@pytest.mark.suite
 @pytest.mark.parametrize(
     ("cell", "take"),
     [

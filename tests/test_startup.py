@@ -99,6 +99,7 @@ def test_a_waypoint_out_of_reach_is_a_warning(tmp_path: Path) -> None:
     assert warning.value_m < np.linalg.norm(target) - 0.5
 
 
+@pytest.mark.suite
 def test_validate_loads_the_motion_file(tmp_path: Path) -> None:
     data = yaml.safe_load((REPO / "tests" / "data" / "cells" / "vicon_handover.yaml").read_text())
     data["robot"]["urdf"] = str(PAPER.parent / "robots" / "ur5.urdf")

@@ -28,14 +28,10 @@ from isocert.model.build import Cell, load_cell
 from isocert.sim.loop import KinematicPlant
 
 CELLS = Path(__file__).resolve().parents[1] / "cells"
+#: An excerpt of the Handover take (frames 951-1150, 2 s; tests/data/human_motion/README.md):
+#: the stress runs are 0.5-1 s long, so the unit tests need no ../shared.
 HANDOVER = (
-    Path(__file__).resolve().parents[2]
-    / "shared"
-    / "data"
-    / "human_motion"
-    / "vicon"
-    / "HumanRobotHandover"
-    / "0.csv"
+    Path(__file__).resolve().parent / "data" / "human_motion" / "handover_frames_951_1150.csv"
 )
 #: Short runs: 0.5 s horizon (250 control steps) per gamma.
 SHORT = {"samples": 4, "seed": 11, "duration_s": 0.5, "timeout_s": 240.0}
@@ -47,7 +43,7 @@ def paper() -> Cell:
 
 
 @pytest.fixture(scope="module")
-def takes(shared_dir: Path) -> list[Take]:
+def takes() -> list[Take]:
     assert HANDOVER.is_file()
     return [Take(HANDOVER, {"arm": "right_hand"})]
 
