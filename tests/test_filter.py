@@ -179,3 +179,184 @@ def test_no_row_beyond_the_artificial_edge_v_up(cell: Cell, cache: CoveringCache
     below, _ = _step(cell, cache, qdot, human, (-0.999 * params.v_up * u)[None])
     assert below.inside[0] and not below.fallback
     assert np.max(np.abs(below.qddot - nominal.qddot)) > 1e-3
+
+
+# ---------------------------------------------------------------------------------------------
+# Each fallback case with its reason, on both hot paths (issue 20): the brake is maximum
+# braking along u_s of the named pair within the boxes, qddot_j = ub_j where (u_s^T J)_j > 0
+# else lb_j, and the step after an infeasible one brakes too.
+
+
+def _filter(cell: Cell, cache: CoveringCache, hot_path: str, **changes: object):
+    from dataclasses import replace
+
+    from isocert.safety.filter import SafetyFilter
+
+    base = make_filter(cell, 15.0, enabled=True, solver="daqp", cache=cache)
+    return SafetyFilter(
+        base.pairs,
+        base.qdot_max,
+        base.qddot_max,
+        base.q_lower,
+        base.q_upper,
+        base.backend,
+        replace(base.settings, hot_path=hot_path, **changes),  # type: ignore[arg-type]
+        cache,
+    )
+
+
+def _brake_of(safety, kin, q, qdot, human) -> np.ndarray:
+    lb, ub = safety.boxes(q, qdot)
+    diff = kin.position[0] - human[0]
+    uJ = (diff / np.linalg.norm(diff)) @ kin.jacobian[0]
+    return np.where(uJ > 0.0, ub, lb)
+
+
+HOT_PATHS = ["fast", "numpy"]
+
+
+@pytest.mark.parametrize("hot_path", HOT_PATHS)
+def test_fallback_reason_outside_the_covering_while_approaching(
+    cell: Cell, cache: CoveringCache, hot_path: str
+) -> None:
+    safety = _filter(cell, cache, hot_path, discrete_guard=False)
+    q = cell.initial_q
+    fid = cell.control_points[0].frame_id
+    J = cell.robot.point_kinematics(q, np.zeros(6), [fid]).jacobian[0]
+    qdot = np.linalg.lstsq(J, np.array([0.0, -1.0, 0.0]), rcond=None)[0]  # 1 m/s toward -y
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    human = (kin.position[0] + np.array([0.0, -(0.1 + 0.02), 0.0]))[None]  # 2 cm ahead
+    zeros = np.zeros((1, 3))
+    r = safety.step(kin, q, qdot, 0, np.zeros(3), human, zeros, zeros)
+    assert r.d[0] == pytest.approx(0.02, abs=1e-12) and r.v_rel[0] == pytest.approx(-1.0)
+    assert (r.fallback, r.fallback_pair, r.fallback_reason) == (
+        True,
+        0,
+        "outside the covering while approaching",
+    )
+    assert (r.status, r.infeasible, r.outside_covering, bool(r.inside[0])) == (
+        "skipped",
+        False,
+        True,
+        False,
+    )
+    np.testing.assert_array_equal(r.qddot, _brake_of(safety, kin, q, qdot, human))
+    np.testing.assert_array_equal(r.slack, np.zeros(1))
+
+
+@pytest.mark.parametrize("hot_path", HOT_PATHS)
+def test_fallback_reason_contact_and_separating_contact_does_not_brake(
+    cell: Cell, cache: CoveringCache, hot_path: str
+) -> None:
+    safety = _filter(cell, cache, hot_path, discrete_guard=False)
+    q, qdot = cell.initial_q, np.zeros(6)
+    fid = cell.control_points[0].frame_id
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    u = np.array([0.0, 0.0, 1.0])  # u_s, person to tool
+    human = (kin.position[0] - (0.1 - 0.005) * u)[None]  # 5 mm overlap: d = -0.005 m
+    toward = (0.05 * u)[None]  # the person moves into the tool at 0.05 m/s: v = -0.05 m/s
+    zeros = np.zeros((1, 3))
+    r = safety.step(kin, q, qdot, 0, np.zeros(3), human, toward, zeros)
+    assert r.d[0] == pytest.approx(-0.005, abs=1e-12) and r.v_rel[0] == pytest.approx(-0.05)
+    assert (r.fallback, r.fallback_pair, r.fallback_reason, r.status) == (
+        True,
+        0,
+        "contact",
+        "skipped",
+    )
+    np.testing.assert_array_equal(r.qddot, _brake_of(safety, kin, q, qdot, human))
+    # In contact and already separating: no brake, the task goes on (row v_next >= 0).
+    away = safety.step(kin, q, qdot, 0, np.zeros(3), human, -toward, zeros)
+    assert away.v_rel[0] == pytest.approx(0.05)
+    assert (away.fallback, away.fallback_reason, away.infeasible) == (False, "", False)
+    assert away.status == "optimal"
+
+
+@pytest.mark.parametrize("hot_path", HOT_PATHS)
+def test_fallback_reason_coincident_centres(
+    cell: Cell, cache: CoveringCache, hot_path: str
+) -> None:
+    safety = _filter(cell, cache, hot_path)
+    q, qdot = cell.initial_q, np.zeros(6)
+    fid = cell.control_points[0].frame_id
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    zeros = np.zeros((1, 3))
+    r = safety.step(kin, q, qdot, 0, np.zeros(3), kin.position.copy(), zeros, zeros)
+    assert (r.fallback, r.fallback_pair, r.fallback_reason) == (True, 0, "coincident centres")
+    assert np.all(np.isfinite(r.qddot)) and np.all(np.isfinite(r.h))
+
+
+@pytest.mark.parametrize("hot_path", HOT_PATHS)
+def test_fallback_reasons_relaxed_qp_failed_then_after_an_infeasible_step(
+    cell: Cell, cache: CoveringCache, hot_path: str
+) -> None:
+    safety = _filter(cell, cache, hot_path)
+    backend = safety.backend
+    q = cell.initial_q
+    fid = cell.control_points[0].frame_id
+    qdot = np.array([0.0, -0.3, 0.3, 0.0, 0.0, 0.0])
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    u = np.array([0.0, 0.0, 1.0])
+    human = (kin.position[0] - (0.1 + 0.02) * u)[None]  # 2 cm gap, slow: inside the covering
+    zeros = np.zeros((1, 3))
+    safety.backend = _BrokenBackend()
+    failed = safety.step(kin, q, qdot, 0, np.zeros(3), human, zeros, zeros)
+    assert bool(failed.active[0]) and bool(failed.inside[0])
+    assert (failed.fallback, failed.fallback_pair, failed.fallback_reason) == (
+        True,
+        0,
+        "relaxed QP failed",
+    )
+    assert (failed.infeasible, failed.status) == (True, "failed/relaxed failed")
+    np.testing.assert_array_equal(failed.qddot, _brake_of(safety, kin, q, qdot, human))
+    safety.backend = backend  # the solver works again; the state is the same, inside S
+    after = safety.step(kin, q, qdot, 0, np.zeros(3), human, zeros, zeros)
+    assert (after.fallback, after.fallback_pair, after.fallback_reason) == (
+        True,
+        0,
+        "after an infeasible step",
+    )
+    assert (after.infeasible, after.status) == (False, "skipped")
+    np.testing.assert_array_equal(after.qddot, _brake_of(safety, kin, q, qdot, human))
+    again = safety.step(kin, q, qdot, 0, np.zeros(3), human, zeros, zeros)  # one step only
+    assert (again.fallback, again.fallback_reason, again.status) == (False, "", "optimal")
+
+
+@pytest.mark.parametrize("hot_path", HOT_PATHS)
+def test_fallback_reason_predicted_to_leave_s_and_without_the_guard_it_would(
+    cell: Cell, cache: CoveringCache, hot_path: str
+) -> None:
+    """2.2 cm from the tool the person walks into it at 0.999 B(d): inside the covering and
+    the QP feasible, but the QP's step, integrated one step (semi-implicit Euler),
+    leaves S. The look-ahead guard brakes instead; switched off, the QP's step is taken,
+    and its prediction by hand (safeset.braking_bound) is indeed outside S."""
+    from isocert.safety.safeset import braking_bound
+
+    q, qdot = cell.initial_q, np.zeros(6)
+    fid = cell.control_points[0].frame_id
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    u_s = np.array([0.0, 1.0, 0.0])  # person (at -y of the tool) to tool
+    d, a_h = 0.022, 0.0
+    human = (kin.position[0] - (0.1 + d) * u_s)[None]
+    zeros = np.zeros((1, 3))
+    guarded = _filter(cell, cache, hot_path)
+    _, _, _, v_max, a_max = guarded.pair_bounds(kin, qdot, human, zeros)
+    params = guarded.safe_set(0, float(v_max[0]), float(a_max[0]))
+    v_h = 0.999 * float(braking_bound(np.array([d]), params)[0])
+    args = (kin, q, qdot, 0, -3.0 * u_s, human, (v_h * u_s)[None], (a_h * u_s)[None])
+    r = guarded.step(*args)
+    assert r.v_rel[0] == pytest.approx(-v_h, rel=1e-12) and bool(r.inside[0])
+    assert (r.fallback, r.fallback_pair, r.fallback_reason, r.infeasible) == (
+        True,
+        0,
+        "predicted to leave S",
+        False,
+    )
+    np.testing.assert_array_equal(r.qddot, _brake_of(guarded, kin, q, qdot, human))
+    free = _filter(cell, cache, hot_path, discrete_guard=False).step(*args)
+    assert (free.fallback, free.fallback_reason, free.status) == (False, "", "optimal")
+    dt = guarded.settings.dt
+    a_rel = float(u_s @ (kin.jacobian[0] @ free.qddot + kin.drift[0])) - a_h
+    v_next = -v_h + a_rel * dt
+    d_next = d + v_next * dt
+    assert v_next < -float(braking_bound(np.array([max(d_next, 0.0)]), params)[0])
