@@ -432,3 +432,150 @@ def test_extreme_inputs_never_return_inf_or_nan() -> None:
         pfl_speed(1e300, 1e-300, 1e-10)
     assert reduced_mass(1e300, 1e300) == pytest.approx(5e299)
     assert pfl_speed(1.0, 1e-300, 1e-300) == pytest.approx(1e300)
+
+
+# ---------------------------------------------------------------------------------------------
+# The data file's own checks (regions_data.parse_body_regions) on copies damaged one key at a
+# time: the message names the file, the key path and what was expected.
+
+PREFIX = "body-region data isocert.body_regions/iso_ts_15066.yaml: "
+SUFFIX = " (the packaged data file is damaged; reinstall isocert)"
+A2_NECK = ' sources: "2+", table: A.2, edition: "ISO/TS 15066:2016"}\n  neck:'
+HEAD_NOTE = "  # clause A.3.2; see the header\n    published_energy: null"
+
+
+def _packaged_text() -> str:
+    from importlib.resources import files
+
+    return (files("isocert.body_regions") / "iso_ts_15066.yaml").read_text(encoding="utf-8")
+
+
+def test_parsing_the_packaged_text_gives_the_loaded_regions() -> None:
+    from isocert.model.regions_data import parse_body_regions
+
+    parsed = parse_body_regions(_packaged_text())
+    assert parsed == load_body_regions() and parsed is not load_body_regions()
+    face = parsed["face"]
+    assert (face.transient_factor, face.effective_mass.value, face.stiffness.value) == (
+        2.0,
+        4.4,
+        75000.0,
+    )
+    assert face.published_energy is not None and face.published_energy.value == 0.11
+    assert parsed["skull_and_forehead"].published_energy is None
+    assert [a.number for a in face.areas] == [3] and face.areas[0].region == "face"
+    assert face.areas[0].pressure_quasi_static.value == 1.1e6  # 110 N/cm^2
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        (
+            "transient_factor: 2\n",
+            "transient_factor: 0\n",
+            "transient_factor: expected a number > 0, got 0",
+        ),
+        (
+            "transient_factor: 2\n",
+            "transient_factor: true\n",
+            "transient_factor: expected a number > 0, got True",
+        ),
+        ("\nregions:\n", "\nregions: []\nold_regions:\n", "regions: expected a mapping, got []"),
+        (
+            "{value: 4.4, unit: kg,",
+            "{value: 4.4, unit: g,",
+            "regions.skull_and_forehead.effective_mass: unit 'g' is not one of kg",
+        ),
+        (
+            '{value: 4.4, unit: kg, sources: "2+"',
+            '{value: 4.4, unit: kg, sources: "3"',
+            "regions.skull_and_forehead.effective_mass: sources '3' is not one of ('2+', '1')",
+        ),
+        (
+            "{value: 4.4, unit: kg,",
+            "{value: -4.4, unit: kg,",
+            "regions.skull_and_forehead.effective_mass: value -4.4 is not a number > 0",
+        ),
+        (
+            "{value: 4.4, unit: kg,",
+            "{value: true, unit: kg,",
+            "regions.skull_and_forehead.effective_mass: value True is not a number > 0",
+        ),
+        (
+            "{value: 4.4, unit: kg,",
+            "{unit: kg,",
+            "regions.skull_and_forehead.effective_mass: missing value",
+        ),
+        (
+            '{value: 150, unit: N/mm, sources: "2+", table: A.3, edition: "ISO/TS 15066:2016"}',
+            "{value: 150, unit: N/mm}",
+            "regions.skull_and_forehead.spring_constant: missing sources, table, edition",
+        ),
+        (
+            "transient_permissible: false" + HEAD_NOTE,
+            "transient_permissible: no_idea\n    published_energy: null",
+            "regions.skull_and_forehead.transient_permissible: expected true/false, got 'no_idea'",
+        ),
+        (
+            "    published_energy: {value: 0.11, unit: J,",
+            "    published_energy: {value: 0.11, unit: kJ,",
+            "regions.face.published_energy: unit 'kJ' is not one of J",
+        ),
+        (
+            "      - number: 3\n",
+            "      - 3\n      - number: 3\n",
+            "regions.face.areas[0]: expected a mapping, got 3",
+        ),
+        (
+            "{value: 110, unit: N/cm^2," + A2_NECK,
+            "{value: 110, unit: bar," + A2_NECK,
+            "regions.face.areas[0].pressure_quasi_static: unit 'bar' is not one of N/cm^2, Pa",
+        ),
+        (
+            "    force_quasi_static: {value: 65, unit: N,",
+            "    force_quasi_static: {value: 65, unit: kN,",
+            "regions.face.force_quasi_static: unit 'kN' is not one of N",
+        ),
+    ],
+)
+def test_a_damaged_data_file_names_the_key_path(old: str, new: str, message: str) -> None:
+    from isocert.model.regions_data import parse_body_regions
+
+    text = _packaged_text()
+    assert text.count(old) >= 1, old
+    with pytest.raises(ModelError) as info:
+        parse_body_regions(text.replace(old, new, 1))
+    assert str(info.value) == PREFIX + message + SUFFIX
+
+
+def test_a_data_file_that_is_not_a_mapping_or_has_no_areas() -> None:
+    from isocert.model.regions_data import parse_body_regions
+
+    with pytest.raises(ModelError) as info:
+        parse_body_regions("- 1\n")
+    assert str(info.value) == PREFIX + "(top level): expected a mapping, got [1]" + SUFFIX
+    text = _packaged_text()
+    start = text.index("    areas:\n      - number: 3")
+    end = text.index("  neck:")
+    with pytest.raises(ModelError) as info:
+        parse_body_regions(text[:start] + "    areas: []\n" + text[end:])
+    assert str(info.value) == PREFIX + "regions.face.areas: expected a non-empty list" + SUFFIX
+    unit_si = parse_body_regions(
+        text.replace(
+            "spring_constant: {value: 75, unit: N/mm,",
+            "spring_constant: {value: 75000, unit: N/m,",
+            1,
+        ).replace(
+            "{value: 110, unit: N/cm^2," + A2_NECK,
+            "{value: 1100000, unit: Pa," + A2_NECK,
+            1,
+        )
+    )
+    face = unit_si["face"]
+    assert (face.stiffness.value, face.stiffness.unit, face.stiffness.published_unit) == (
+        75000.0,
+        "N/m",
+        "N/m",
+    )
+    assert face.areas[0].pressure_quasi_static.value == 1.1e6
+    assert (face.name, unit_si["neck"].name) == ("face", "neck")

@@ -66,7 +66,10 @@ def test_one_and_two_local_workers_agree(
     a, b = one.to_json(timings=False), local_two.to_json(timings=False)
     assert json.dumps(a, allow_nan=False) == json.dumps(b, allow_nan=False)
     assert [o.index for o in local_two.outcomes] == [0, 1, 2, 3]
-    assert set(a["aggregate"]["kinds"]) <= {"random_reaching", "HumanRobotHandover/0.csv"}
+    assert set(a["aggregate"]["kinds"]) <= {
+        "random_reaching",
+        f"{HANDOVER.parent.name}/{HANDOVER.name}",
+    }
     assert a["aggregate"]["samples"] == 4
     timing = local_two.to_json()["timing"]
     assert timing["workers"] == 2 and timing["wall_time_s"] > 0.0
@@ -242,7 +245,8 @@ def test_stress_json_carries_the_violation_bound(local_two: StressResult) -> Non
     assert data["beyond_bound"]["runs_total"] == 4 - n
     assert data["violation_probability_upper_95"] == clopper_pearson_upper(len(bad), n)
     assert [g["runs"] for g in data["violation_per_gamma"]] == [n, n]
-    assert f"{len(bad)} of {n} randomised runs" in data["violation_sentence"]
+    runs = "run" if n == 1 else "runs"
+    assert f"{len(bad)} of {n} randomised {runs} violated" in data["violation_sentence"]
     json.dumps(data, allow_nan=False)
 
 

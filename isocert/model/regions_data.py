@@ -134,7 +134,15 @@ def load_body_regions() -> Mapping[str, BodyRegion]:
     Read once from the packaged ``isocert.body_regions/iso_ts_15066.yaml`` and cached; the
     returned mapping is read-only.
     """
-    text = (files("isocert.body_regions") / DATA_FILE).read_text(encoding="utf-8")
+    return parse_body_regions(
+        (files("isocert.body_regions") / DATA_FILE).read_text(encoding="utf-8")
+    )
+
+
+def parse_body_regions(text: str) -> Mapping[str, BodyRegion]:
+    """The body regions of the text of a body-region data file (the layout of
+    ``iso_ts_15066.yaml``), converted to SI and checked; ModelError naming the key path of
+    the first damaged entry. ``load_body_regions`` reads the packaged file with it."""
     doc = _mapping(yaml.safe_load(text), "(top level)")
     factor = doc.get("transient_factor")
     if isinstance(factor, bool) or not isinstance(factor, int | float) or not factor > 0:
@@ -271,6 +279,7 @@ __all__ = [
     "cell_region_table",
     "get_region",
     "load_body_regions",
+    "parse_body_regions",
     "region_limits",
     "region_table",
 ]
