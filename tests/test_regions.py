@@ -579,3 +579,104 @@ def test_a_data_file_that_is_not_a_mapping_or_has_no_areas() -> None:
     )
     assert face.areas[0].pressure_quasi_static.value == 1.1e6
     assert (face.name, unit_si["neck"].name) == ("face", "neck")
+
+
+# ---------------------------------------------------------------------------------------------
+# Table A.2 pressure, the override records and the calculator table, by hand (mutation testing
+# found them tested only through the cell and CLI tests).
+
+
+def test_pressure_limit_by_hand() -> None:
+    from isocert.model.pfl_limits import pressure_limit
+    from isocert.model.regions_data import get_region
+
+    arm = get_region("lower_arms_and_wrist_joints")  # areas 14 (190), 15 and 16 (180 N/cm^2)
+    qs = pressure_limit(arm, "quasi_static", 2e-4, area_source="tool0 pad")
+    # the strictest area is the first of the two at 180 N/cm^2 (min keeps the first)
+    assert (qs.body_area, qs.body_area_name, qs.area_source) == (
+        "forearm_muscle",
+        "forearm muscle",
+        "tool0 pad",
+    )
+    assert (qs.area_m2, qs.pressure_Pa) == (2e-4, 1.8e6)
+    assert qs.force_N == pytest.approx(360.0, rel=1e-15)  # 180 N/cm^2 x 2 cm^2
+    assert qs.source == (
+        "ISO/TS 15066:2016 Table A.2 (2+), area 15 forearm muscle (the strictest of the 3 "
+        "areas of lower arms and wrist joints), 180 N/cm^2 quasi-static; quasi-static"
+    )
+    tr = pressure_limit(arm, "transient", 1e-4, body_area="radial_bone")
+    assert (tr.body_area, tr.pressure_Pa, tr.area_source) == ("radial_bone", 3.8e6, "contact area")
+    assert tr.force_N == pytest.approx(380.0, rel=1e-15)  # 2 x 190 N/cm^2 x 1 cm^2
+    assert tr.source == (
+        "ISO/TS 15066:2016 Table A.2 (2+), area 14 radial bone (named in the cell), 190 N/cm^2 "
+        "quasi-static; 2 x quasi-static, transient (clause A.3.2)"
+    )
+    face = pressure_limit(get_region("face"), "transient", 1e-4)
+    assert (face.pressure_Pa, face.force_N) == (0.0, 0.0)
+    assert face.source.endswith("; 0: transient contact is not permissible (clause A.3.2)")
+    assert tr.to_json() == {
+        "area_m2": 1e-4,
+        "area_source": "contact area",
+        "body_area": "radial_bone",
+        "body_area_name": "radial bone",
+        "pressure_Pa": 3.8e6,
+        "force_N": tr.force_N,
+        "source": tr.source,
+    }
+    with pytest.raises(ModelError) as info:
+        pressure_limit(arm, "transient", 1e-4, body_area="elbow")
+    assert str(info.value) == (
+        "'elbow' is not a Table A.2 area of lower_arms_and_wrist_joints; use radial_bone, "
+        "forearm_muscle, arm_nerve"
+    )
+    with pytest.raises(ModelError, match="contact area A must be a finite number > 0 m"):
+        pressure_limit(arm, "transient", 0.0)
+
+
+def test_override_records_and_their_sentences() -> None:
+    from isocert.model.regions import Override
+
+    stricter = Override("force_N", 100.0, 320.0, "N", False)
+    assert stricter.text() == "F_max = 100 N (ISO/TS 15066: 320 N)"
+    softer = Override("stiffness_N_per_m", 20000.0, 75000.0, "N/m", True)
+    assert softer.text() == (
+        "k = 20000 N/m, below the ISO/TS 15066 value 75000 N/m (0.267 x): more permissive "
+        "than the standard"
+    )
+    larger = Override("force_N", 400.0, 320.0, "N", True)
+    assert larger.text() == (
+        "F_max = 400 N, above the ISO/TS 15066 value 320 N (1.25 x): more permissive than the "
+        "standard"
+    )
+    inline = Override("human_mass_kg", 3.0, None, "kg", None)
+    assert inline.text() == "m_h = 3 kg given inline, with no ISO/TS 15066 value to compare with"
+    assert Override("other", 1.0, 2.0, "N", False).text() == "other = 1 N (ISO/TS 15066: 2 N)"
+    assert softer.to_json() == {
+        "quantity": "stiffness_N_per_m",
+        "value": 20000.0,
+        "standard": 75000.0,
+        "unit": "N/m",
+        "more_permissive": True,
+        "text": softer.text(),
+    }
+
+
+def test_cell_region_table_lists_every_region_both_contacts_in_order() -> None:
+    from isocert.model.regions_data import cell_region_table
+
+    rows = cell_region_table(10.0, "measured m_r", 1e-4, "tool0")
+    assert [(r.id, r.contact) for r in rows] == [
+        (k, c) for k in REGION_KEYS for c in ("transient", "quasi_static")
+    ]
+    back = rows[2 * REGION_KEYS.index("back_and_shoulders")]  # transient
+    assert (back.region, back.force_N, back.robot_mass_kg) == ("back_and_shoulders", 420.0, 10.0)
+    assert back.sources["robot_mass_kg"] == "measured m_r"
+    assert back.pressure is not None and back.pressure.area_source == "tool0"
+    assert back.pressure.force_N == pytest.approx(320.0, rel=1e-15)  # 2 x 160 N/cm^2 x 1 cm^2
+    assert back.binding == "pressure"
+    assert back.v_pfl_m_s == pytest.approx(320.0 / math.sqrt(8.0 * 35000.0), rel=1e-12)
+    plain = cell_region_table(10.0)
+    assert all(r.pressure is None for r in plain)
+    assert plain[0].sources["robot_mass_kg"] == (
+        "ISO/TS 15066 simplification m_r = M/2 + m_l (paper eq. 4)"
+    )
