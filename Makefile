@@ -37,12 +37,16 @@ bench: $(STAMP)
 # docs/mutation.md); not part of `make test`. Prints the surviving mutants and the score.
 MUTATE_JOBS ?= 2
 # Whole modules, and of covering.py only its checks (the construction is not a check).
+# isocert.model.regions* also matches regions_data (the Annex A file's reading and checks).
 MUTANTS ?= "isocert.evidence.checks*" "isocert.evidence.verdict*" "isocert.safety.safeset*" "isocert.safety.zcbf*" \
 	"isocert.safety.covering.x_outside_points*" "isocert.safety.covering.x__outside_real_edges*" \
-	"isocert.safety.covering.x_barrier*"
+	"isocert.safety.covering.x_barrier*" "isocert.safety.filter*" "isocert.model.regions*" \
+	"isocert.model.pfl_limits*"
+# The filter's mutants are in its NumPy reference (hot path "numpy"); the compiled hot path
+# would route the tests around them.
 mutate: $(STAMP)
 	rm -rf mutants
-	$(BIN)/mutmut run --max-children $(MUTATE_JOBS) $(MUTANTS)
+	ISOCERT_HOT_PATH=numpy $(BIN)/mutmut run --max-children $(MUTATE_JOBS) $(MUTANTS)
 	@echo "surviving mutants (inspect one with: $(BIN)/mutmut show NAME):"
 	$(BIN)/mutmut results
 	$(BIN)/mutmut export-cicd-stats
