@@ -289,3 +289,17 @@ def test_barrier_refuses_non_finite_states_word_for_word() -> None:
     with pytest.raises(ModelError) as err:
         barrier(cov, np.array([0.1, np.nan]), 0.0)
     assert str(err.value) == "barrier: the states (d, v) contain NaN or inf"
+
+
+@pytest.mark.parametrize("n", [20, 100])
+def test_the_construction_reaches_its_measured_coverage(n: int) -> None:
+    """The refined construction (greedy + local search) covers at least 99.90 % of S with 20
+    ellipses and 99.97 % with 100 on the paper's and the kinematic curve (measured on
+    2026-12-16: 99.928-99.933 % and 99.976-99.987 %); the greedy stage alone reaches only
+    99.80-99.87 % and 99.86-99.93 %, so a construction that skips or spoils the local
+    search fails here (the coverage measure is checked by Monte Carlo above)."""
+    floor = {20: 0.9990, 100: 0.9997}[n]
+    for q in (0.05, 0.3, 1.0):
+        for braking, frac in (("paper", 0.0), ("kinematic", 1.0)):
+            p = params(q, braking, frac)
+            assert coverage(CACHES[n].scaled(p), p) >= floor, (n, q, braking)
