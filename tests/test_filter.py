@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -360,3 +361,72 @@ def test_fallback_reason_predicted_to_leave_s_and_without_the_guard_it_would(
     v_next = -v_h + a_rel * dt
     d_next = d + v_next * dt
     assert v_next < -float(braking_bound(np.array([max(d_next, 0.0)]), params)[0])
+
+
+# ---------------------------------------------------------------------------------------------
+# Edges found by mutation testing: the look-ahead guard and its B(d) by hand, in numbers
+# exact in binary. One pair along z: rho = 1 m, d = 0.25 m (radius 0.75 m), no sideways
+# motion (the centripetal term of eq. 20 is 0), one joint with u_s^T J = 1.
+
+
+def _line_pair(v: float):
+    from isocert.safety.zcbf import pair_geometry
+
+    return pair_geometry(
+        np.array([[0.0, 0.0, 1.0]]),
+        np.array([[0.0, 0.0, v]]),
+        np.zeros((1, 3)),
+        np.zeros((1, 3)),
+        np.array([0.75]),
+    )
+
+
+def test_the_guards_bound_is_the_safe_sets_braking_curve() -> None:
+    from isocert.safety.filter import _bound
+    from isocert.safety.safeset import braking_bound, make_safe_set
+
+    sets = [
+        make_safe_set(0.25, 1.0, 2.0),  # paper: B = max(0.25, min(1, sqrt(4 d)))
+        make_safe_set(0.25, 1.0, 2.0, braking="kinematic", v_star=0.125),
+        make_safe_set(0.5, 1.5, 0.5, braking="kinematic", v_star=0.5, kind="extended", v_h_max=1),
+    ]
+    for p in sets:
+        for d in (-0.5, 0.0, 0.001, 0.015625, 0.0625, 0.25, 0.5, 4.0):
+            want = float(braking_bound(np.array([max(d, 0.0)]), p)[0])
+            assert _bound(p, d) == pytest.approx(want, rel=1e-15, abs=0.0), (p.braking, d)
+    paper, kinematic = sets[0], sets[1]
+    assert _bound(paper, 0.0625) == 0.5  # sqrt(2 x 2 x 0.0625)
+    assert _bound(paper, 0.001) == 0.25  # v_PFL floor
+    assert _bound(paper, 4.0) == 1.0  # v_cap = v_max
+    assert _bound(kinematic, 0.0625) == pytest.approx(math.sqrt(0.015625 + 0.25), rel=1e-15)
+
+
+def test_the_look_ahead_guard_by_hand() -> None:
+    from isocert.safety.filter import _hazard_reason, _predicted_exit
+    from isocert.safety.safeset import braking_bound, make_safe_set
+
+    slow = make_safe_set(0.25, 1.0, 0.125)  # B = 0.25 m/s below d = 0.25 m (sqrt(0.25 d))
+    fast = make_safe_set(0.25, 1.0, 2.0)  # B = sqrt(4 d) between 0.015625 m and 0.25 m
+    geo = _line_pair(-0.5)
+    assert (float(geo.d[0]), float(geo.v[0])) == (0.25, -0.5)
+    one, zero, on = np.array([[1.0]]), np.zeros(1), np.array([True])
+
+    def exit_pair(p, qddot: float, drift: float = 0.0, dt: float = 0.25) -> int:
+        return _predicted_exit(geo, one, np.array([drift]), zero, np.array([qddot]), [p], on, dt)
+
+    # v_next = -0.5 + 1 x 0.25 = -0.25 = -B(d_next = 0.1875): on the curve is inside S
+    assert float(braking_bound(np.array([0.1875]), slow)[0]) == 0.25
+    assert exit_pair(slow, 1.0) == -1
+    assert exit_pair(slow, 0.5, drift=0.5) == -1  # the drift u_s . Jdot qdot adds to it
+    assert exit_pair(slow, 0.5, drift=-0.5) == 0  # v_next = -0.5 < -0.25
+    assert exit_pair(slow, 0.875) == 0  # v_next = -0.28125 < -0.25
+    # v_next = -0.5 at d_next = 0.25 - 0.125 = 0.125, where B = sqrt(0.5) > 0.5: inside
+    assert exit_pair(fast, 0.0) == -1
+    assert exit_pair(fast, -2.0) == 0  # v_next = -1, d_next = 0: outside
+    assert _predicted_exit(geo, one, zero, zero, np.zeros(1), [slow], ~on, 0.25) == -1
+    # a contact exactly at d = 0 is a contact, not "outside the covering"
+    from dataclasses import replace
+
+    touching = replace(geo, d=np.array([0.0]))
+    assert _hazard_reason(touching, np.array([True]), 0) == "contact"
+    assert _hazard_reason(geo, np.array([False]), 0) == "outside the covering while approaching"
