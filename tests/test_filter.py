@@ -430,3 +430,39 @@ def test_the_look_ahead_guard_by_hand() -> None:
     touching = replace(geo, d=np.array([0.0]))
     assert _hazard_reason(touching, np.array([True]), 0) == "contact"
     assert _hazard_reason(geo, np.array([False]), 0) == "outside the covering while approaching"
+
+
+def test_the_boxes_by_hand() -> None:
+    """lb <= qddot <= ub of two joints (qdot_max 1 rad/s, qddot_max 10 rad/s^2, dt 0.125 s):
+    the velocity box for the next step within the acceleration box, then the braking room
+    sqrt(2 a (q_u - q)) before the position limits."""
+    from isocert.safety.filter import FilterSettings, PairSpec, SafetyFilter
+
+    empty = np.zeros(0)
+    pairs = PairSpec(np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), empty, empty, empty)
+    safety = SafetyFilter(
+        pairs,
+        np.array([1.0, 1.0]),
+        np.array([10.0, 10.0]),
+        np.array([-1.0, -1.0]),
+        np.array([1.0, 1.0]),
+        DaqpBackend(),
+        FilterSettings(dt=0.125, hot_path="numpy"),
+        CoveringCache(20),
+    )
+    qdot = np.array([0.5, -0.5])
+    lb, ub = safety.boxes(np.zeros(2), qdot)  # far from the limits: room sqrt(20) rad/s
+    # lb = max((-1 - qdot) / dt, -10) = [-12 -> -10, -4]; ub = min((1 - qdot) / dt, 10)
+    np.testing.assert_array_equal(lb, [-10.0, -4.0])
+    np.testing.assert_array_equal(ub, [4.0, 10.0])
+    # 0.03125 rad from the upper limit of joint 0 and the lower limit of joint 1, each
+    # moving toward it at 0.5 rad/s: room sqrt(2 x 10 x 0.03125) = sqrt(0.625) rad/s
+    room = math.sqrt(0.625)
+    lb, ub = safety.boxes(np.array([0.96875, -0.96875]), qdot)
+    assert ub[0] == pytest.approx((room - 0.5) / 0.125, rel=1e-15)
+    assert lb[1] == pytest.approx((0.5 - room) / 0.125, rel=1e-15)
+    assert (lb[0], ub[1]) == (-10.0, 10.0)
+    # beyond a limit (no room) the box only lets the joint come back: ub = -qdot / dt
+    lb, ub = safety.boxes(np.array([1.5, -1.5]), qdot)
+    np.testing.assert_array_equal(ub, [-4.0, 10.0])
+    np.testing.assert_array_equal(lb, [-10.0, 4.0])
