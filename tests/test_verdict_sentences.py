@@ -1,9 +1,9 @@
 """What a user reads is part of the evidence: every check of every family, word for word.
 
 For each check family, the full record of each of its checks (``Check.to_json``: name,
-outcome flags, the sentence and the numbers beside it) on five hand-made cases — a pass, a
-fail, an incomplete, and limits with overrides (stricter, justified, unjustified, a
-pressure-bound contact area) without and with ``--strict`` — equals
+outcome flags, the sentence and the numbers beside it) on six hand-made cases — a pass, a
+fail, an incomplete, no results at all, and limits with overrides (stricter, justified,
+unjustified, a pressure-bound contact area) without and with ``--strict`` — equals
 ``tests/data/verdict/sentences.json``; so does each verdict's status, reasons and family
 table (``Verdict.to_json``). The inputs are the dicts of ``tests/test_verdict.py``. The
 numbers of the override and limits sentences were checked by hand (e.g. hand: 2 x 140 N
@@ -127,12 +127,17 @@ def _case_not_run() -> Verdict:
     return decide(_results(limits=_limits_with_overrides()), None)
 
 
+def _case_nothing() -> Verdict:
+    return decide(None, None)
+
+
 CASES: dict[str, Callable[[], Verdict]] = {
     "pass": _case_pass,
     "fail": _case_fail,
     "incomplete": _case_incomplete,
     "overrides, not run, strict": _case_not_run_strict,
     "overrides, not run": _case_not_run,
+    "no results at all": _case_nothing,
 }
 
 
@@ -159,9 +164,11 @@ def expected() -> dict[str, Any]:
     return data
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def actual() -> dict[str, Any]:
-    # through the strict encoder: what results files hold
+    # Function-scoped on purpose: mutation testing (mutmut) maps each test to the functions
+    # it calls, which a module-scoped fixture would hide from all tests but the first.
+    # Through the strict encoder: what results files hold.
     data: dict[str, Any] = json.loads(json.dumps(_record(), allow_nan=False))
     return data
 
@@ -184,7 +191,7 @@ def test_every_verdict_record_word_for_word(
 
 def test_the_cases_cover_every_status_and_outcome(actual: dict[str, Any]) -> None:
     statuses = [v["status"] for v in actual["verdicts"].values()]
-    assert statuses == ["PASS", "FAIL", "INCOMPLETE", "FAIL", "INCOMPLETE"]
+    assert statuses == ["PASS", "FAIL", "INCOMPLETE", "FAIL", "INCOMPLETE", "INCOMPLETE"]
     records = [c for f in actual["families"].values() for cs in f.values() for c in cs]
     assert {(c["passed"], c["checked"], c["decisive"], c["baseline"]) for c in records} == {
         (True, True, True, False),  # pass
