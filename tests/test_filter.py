@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from isocert.errors import ModelError
 from isocert.model.build import Cell, load_cell
 from isocert.safety.covering import CoveringCache
 from isocert.safety.qp import INACTIVE, CvxpyBackend, DaqpBackend, QpProblem, make_backend
@@ -466,3 +467,75 @@ def test_the_boxes_by_hand() -> None:
     lb, ub = safety.boxes(np.array([1.5, -1.5]), qdot)
     np.testing.assert_array_equal(ub, [-4.0, 10.0])
     np.testing.assert_array_equal(lb, [-10.0, 4.0])
+
+
+def test_the_velocity_box_braking_room_by_hand() -> None:
+    """braking_accel "velocity_box": joint j braking along +u_s (direction sign((u_s^T J)_j))
+    is credited clip((qdot_max - direction qdot) / dt, 0, qddot_max) rad/s^2, and
+    a_max = u_s . Jdot qdot + sum_j |u_s^T J|_j room_j (eq. 13)."""
+    from isocert.model.robot import PointKinematics
+    from isocert.safety.filter import FilterSettings, PairSpec, SafetyFilter
+
+    index = np.zeros(1, dtype=np.intp)
+    one = np.ones(1)
+    safety = SafetyFilter(
+        PairSpec(index, index, 0.75 * one, 0.25 * one, 0.75 * one),
+        np.array([1.0, 1.0, 1.0]),
+        np.array([10.0, 10.0, 10.0]),
+        np.full(3, -3.0),
+        np.full(3, 3.0),
+        DaqpBackend(),
+        FilterSettings(dt=0.125, braking_accel="velocity_box", hot_path="numpy"),
+        CoveringCache(20),
+    )
+    uJ = np.array([[0.5, -0.25, 0.0]])
+    qdot = np.array([0.5, 0.5, 1.5])
+    # directions (1, -1, 0): (1 - 0.5) / dt = 4, (1 + 0.5) / dt = 12 -> 10, (1 - 0) / dt = 8
+    np.testing.assert_array_equal(safety._braking_room(uJ, qdot), [[4.0, 10.0, 8.0]])
+    np.testing.assert_array_equal(safety._braking_room(-uJ, qdot), [[10.0, 4.0, 8.0]])
+    np.testing.assert_array_equal(safety._braking_room(uJ, np.array([2.0, -2.0, 0.0])), [[0, 0, 8]])
+    # the pair along z of _line_pair, the point's Jacobian rows [uJ; 0; 0] turned onto z
+    J = np.zeros((1, 3, 3))
+    J[0, 2] = uJ[0]
+    kin = PointKinematics(
+        position=np.array([[0.0, 0.0, 1.0]]),
+        velocity=np.array([[0.0, 0.0, float(uJ[0] @ qdot)]]),
+        jacobian=J,
+        drift=np.array([[0.0, 0.0, 0.5]]),
+    )
+    geo, uj, drift, v_max, a_max = safety.pair_bounds(kin, qdot, np.zeros((1, 3)), np.zeros((1, 3)))
+    np.testing.assert_array_equal(uj, uJ)
+    assert (float(drift[0]), float(v_max[0])) == (0.5, 0.75)  # |uJ| . qdot_max
+    assert float(a_max[0]) == 0.5 + 0.5 * 4.0 + 0.25 * 10.0  # drift + |uJ| . room
+    assert float(geo.d[0]) == 0.25
+
+
+@pytest.mark.parametrize("hot_path", HOT_PATHS)
+def test_the_sensing_bound_widens_every_pair(
+    cell: Cell, cache: CoveringCache, hot_path: str
+) -> None:
+    safety = _filter(cell, cache, hot_path)
+    base = np.array(safety.pairs.radius)
+    q, qdot = cell.initial_q, np.zeros(6)
+    fid = cell.control_points[0].frame_id
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    human = (kin.position[0] - np.array([0.0, 0.0, 0.5]))[None]
+    zeros = np.zeros((1, 3))
+    before = safety.step(kin, q, qdot, 0, np.zeros(3), human, zeros, zeros)
+    safety.set_sensing_bound(np.array([0.03125]))
+    np.testing.assert_array_equal(safety.control_radius, base + 0.03125)
+    np.testing.assert_array_equal(safety.pairs.radius, base)  # the spec's radii never change
+    after = safety.step(kin, q, qdot, 0, np.zeros(3), human, zeros, zeros)
+    assert float(after.d[0]) == pytest.approx(float(before.d[0]) - 0.03125, abs=1e-15)
+    checked = safety.pair_bounds(kin, qdot, human, zeros, true_radius=True)[0]
+    assert float(checked.d[0]) == pytest.approx(float(before.d[0]), abs=1e-15)
+    for bad, message in (
+        (np.array([[0.1]]), "sensing bound must be (R,) m, one per region, got (1, 1)"),
+        (np.zeros(0), "sensing bound must be (R,) m, one per region, got (0,)"),
+        (np.array([-0.001]), "sensing bound must be finite and >= 0 m"),
+        (np.array([np.nan]), "sensing bound must be finite and >= 0 m"),
+    ):
+        with pytest.raises(ModelError) as info:
+            safety.set_sensing_bound(bad)
+        assert str(info.value) == message
+    np.testing.assert_array_equal(safety.control_radius, base + 0.03125)  # unchanged
