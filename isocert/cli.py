@@ -228,8 +228,9 @@ def analyze(
     simulates nobody, so its verdict is at best INCOMPLETE, which still exits 0 here.
     """
     from isocert.evidence.verdict import decide
-    from isocert.jobs.analysis import analyze_cell, write_analysis
+    from isocert.jobs.analysis import analyze_cell
     from isocert.model.build import load_cell
+    from isocert.report.analysis_figures import write_analysis
 
     _check_args(out=out, junit=junit, verdict_json=verdict_json)
     loaded = _run(lambda: load_cell(cell))
@@ -456,9 +457,10 @@ def simulate(
     to --out. Exit code 0 PASS, 1 FAIL, 2 bad input, 3 INCOMPLETE (a check could not be
     made: the task did not complete, the person never came near, motion untrusted).
     """
-    from isocert.jobs.analysis import analyze_cell, write_analysis
+    from isocert.jobs.analysis import analyze_cell
     from isocert.jobs.simulate import planned_runs, write_results
     from isocert.model.build import load_cell
+    from isocert.report.analysis_figures import write_analysis
     from isocert.safety.covering import CoveringCache
 
     gammas = _gammas(gamma, ctx.args)

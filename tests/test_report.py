@@ -57,9 +57,10 @@ A4_PT = (595.28, 841.89)
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory: pytest.TempPathFactory, cells_dir: Path) -> Path:
-    from isocert.jobs.analysis import analyze_cell, write_analysis
+    from isocert.jobs.analysis import analyze_cell
     from isocert.jobs.simulate import simulate_cell, write_results
     from isocert.model.build import load_cell
+    from isocert.report.analysis_figures import write_analysis
     from isocert.safety.covering import CoveringCache
 
     out = tmp_path_factory.mktemp("results")

@@ -23,9 +23,10 @@ from isocert import __version__
 from isocert.errors import CellError, ModelError
 from isocert.files import atomic_write
 from isocert.model.build import Cell
+from isocert.safety.bounds import bounds_along
 from isocert.safety.covering import Covering, CoveringCache, coverage, outside_points
 from isocert.safety.safeset import SafeSetParams
-from isocert.sim.scenario import make_filter, pair_spec, task_frame_index
+from isocert.sim.plan import FilterPlan, RunPlan
 
 DOWN = np.array([0.0, 0.0, -1.0])
 SERIES_STRIDE = 10
@@ -199,16 +200,30 @@ def _initial_human(cell: Cell) -> tuple[np.ndarray | None, str]:
 
 
 def analyze_cell(
-    cell: Cell, *, cache: CoveringCache | None = None, nominal: bool = True
+    cell: Cell,
+    *,
+    cache: CoveringCache | None = None,
+    nominal: bool = True,
+    plan: FilterPlan | None = None,
 ) -> AnalysisResult:
-    """Safe set and covering of every pair at the initial configuration, and the nominal walk."""
-    cache = cache or CoveringCache(cell.spec.safety.ellipses)
-    frame_ids, _ = task_frame_index(cell)
-    safety = make_filter(cell, 1.0, enabled=True, solver="daqp", cache=cache)
+    """Safe set and covering of every pair at the initial configuration, and the nominal walk.
+
+    The bounds along u_s are eqs. 12-13 with qddot_max as printed
+    (``isocert.safety.bounds.bounds_along``), the safe set the plan's
+    (``FilterPlan.safe_set``): no filter is built for this part. ``plan``: the cell's plan
+    (a ``RunPlan`` for the nominal walk; else built here, with ``cache``).
+    """
+    if plan is None:
+        plan = (
+            RunPlan.from_cell(cell, cache=cache)
+            if cell.spec.task and nominal
+            else FilterPlan.from_cell(cell, cache=cache)
+        )
+    cache = plan.cache
     q0, zeros = cell.initial_q, np.zeros(cell.robot.n)
-    kin = cell.robot.point_kinematics(q0, zeros, frame_ids)
+    kin = cell.robot.point_kinematics(q0, zeros, plan.frame_ids)
     human0, source = _initial_human(cell)
-    pr = pair_spec(cell)
+    pr = plan.pairs
     out = []
     for p, name in enumerate(cell.pair_names):
         c, r = int(pr.point_index[p]), int(pr.region_index[p])
@@ -217,16 +232,16 @@ def analyze_cell(
         if np.linalg.norm(x_e - x_h) < 1e-9:
             x_h = x_e + DOWN
         u_s = (x_e - x_h) / np.linalg.norm(x_e - x_h)
-        uJ = u_s @ kin.jacobian[c]
-        v_max = float(np.abs(uJ) @ cell.qdot_max)
-        a_max = float(u_s @ kin.drift[c] + np.abs(uJ) @ cell.qddot_max)
+        _, _, v_max, a_max = bounds_along(
+            u_s[None], kin.jacobian[c][None], kin.drift[c][None], cell.qdot_max, cell.qddot_max
+        )
         try:
-            params = safety.safe_set(p, v_max, a_max)
+            params = plan.safe_set(p, float(v_max[0]), float(a_max[0]))
             cov = cache.scaled(params)
         except ModelError as exc:
             raise CellError(str(cell.path), "safety", str(exc)) from None
         try:
-            m_u: float | None = cell.robot.effective_mass(q0, frame_ids[c], u_s)
+            m_u: float | None = cell.robot.effective_mass(q0, plan.frame_ids[c], u_s)
         except ModelError:
             m_u = None
         out.append(
@@ -234,18 +249,17 @@ def analyze_cell(
                 name, params, cov, coverage(cov, params), outside_points(cov, params), source, m_u
             )
         )
-    walk = _nominal_profile(cell, cache, human0) if nominal and cell.spec.task else None
+    walk = None
+    if nominal and isinstance(plan, RunPlan):
+        walk = _nominal_profile(plan, human0)
     return AnalysisResult(cell, tuple(out), walk, cache.build_seconds)
 
 
-def _nominal_profile(cell: Cell, cache: CoveringCache, human0: np.ndarray | None) -> NominalProfile:
-    from isocert.sim.loop import HumanTrack, KinematicPlant, run
-    from isocert.sim.scenario import build_reference, run_spec
+def _nominal_profile(plan: RunPlan, human0: np.ndarray | None) -> NominalProfile:
+    from isocert.sim.loop import HumanTrack, run
 
-    dt = cell.spec.controller.dt
-    frame_ids, task_point = task_frame_index(cell)
-    reference = build_reference(cell, frame_ids, task_point)
-    steps = round((reference.duration_s + 1.0) / dt)
+    cell = plan.cell
+    steps = round((plan.reference.duration_s + 1.0) / plan.dt)
     R = len(cell.regions)
     static = np.full((R, 3), 1e3) if human0 is None else human0
     far = np.full((steps, R, 3), 1e3)  # nobody in the cell
@@ -253,21 +267,20 @@ def _nominal_profile(cell: Cell, cache: CoveringCache, human0: np.ndarray | None
     here = np.broadcast_to(static, (steps, R, 3))
 
     def once(enabled: bool, human: np.ndarray) -> Any:
-        safety = make_filter(cell, 15.0, enabled=enabled, solver="daqp", cache=cache)
+        safety = plan.make_filter(15.0, enabled=enabled, solver="daqp")
         track = HumanTrack(human, zeros, human, zeros, zeros)
-        spec = run_spec(cell, "nominal", steps, reference=reference)
-        return run(spec, safety, track, KinematicPlant(dt))
+        spec = plan.run_spec("nominal", steps)
+        return run(spec, safety, track, plan.kinematic_plant())
 
     plain = once(False, far)
     filtered = once(True, far)
     n = min(len(plain.t), len(filtered.t))
     diff = float(np.max(np.abs(plain.q[:n] - filtered.q[:n]))) if n else 0.0
     monitored = once(False, np.ascontiguousarray(here))
-    safety = make_filter(cell, 15.0, enabled=True, solver="daqp", cache=cache)
     active = []
     for p in range(len(cell.pair_names)):
         d_max = [
-            safety.safe_set(p, float(vm), float(am)).d_max
+            plan.safe_set(p, float(vm), float(am)).d_max
             for vm, am in zip(monitored.v_max[:, p], monitored.a_max[:, p], strict=True)
         ]
         active.append(float(np.mean(monitored.d[:, p] <= np.array(d_max))))
@@ -282,19 +295,9 @@ def _nominal_profile(cell: Cell, cache: CoveringCache, human0: np.ndarray | None
     )
 
 
-def write_analysis(result: AnalysisResult, out: Path) -> list[Path]:
-    """analysis.json, the paper's Figs. 1, 3, 4 (PNG + SVG) for every pair, and the robot
-    with its control-point spheres (``robot_spheres.png``)."""
-    from isocert.report.figures_safeset import figure_barrier, figure_covering, figure_safe_set
-    from isocert.report.figures_spheres import figure_spheres
-
+def write_analysis_json(result: AnalysisResult, out: Path) -> Path:
+    """``analysis.json`` under ``out`` (atomically); the figures are drawn by
+    ``isocert.report.analysis_figures``."""
     out.mkdir(parents=True, exist_ok=True)
     text = json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n"
-    written = [atomic_write(out / "analysis.json", text)]
-    for i, pair in enumerate(result.pairs):
-        # The first pair's figures sit beside analysis.json; the others in pairs/<pair>/.
-        folder = out if i == 0 else out / "pairs" / pair.pair.replace(":", "_")
-        for make in (figure_safe_set, figure_covering, figure_barrier):
-            written += list(make(pair.params, pair.covering, folder))
-    written.append(figure_spheres(result.cell, out))  # what the filter protects
-    return written
+    return atomic_write(out / "analysis.json", text)

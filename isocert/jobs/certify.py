@@ -57,8 +57,8 @@ from isocert.safety.covering import (
 from isocert.safety.filter import SafetyFilter
 from isocert.safety.safeset import SafeSetParams, braking_bound
 from isocert.safety.zcbf import PairGeometry, barrier_terms, cbf_rows
-from isocert.sim.loop import SETTLE_S, HumanTrack, KinematicPlant, RunLog, run
-from isocert.sim.scenario import build_reference, make_filter, run_spec, task_frame_index
+from isocert.sim.loop import SETTLE_S, HumanTrack, RunLog, run
+from isocert.sim.plan import RunPlan
 
 FloatArray = NDArray[np.float64]
 
@@ -106,22 +106,24 @@ def configurations_from_log(log: RunLog, count: int, source: str) -> Configurati
 
 
 def nominal_configurations(
-    cell: Cell, count: int = 40, *, solver: str = "daqp", cache: CoveringCache | None = None
+    cell: Cell,
+    count: int = 40,
+    *,
+    solver: str = "daqp",
+    cache: CoveringCache | None = None,
+    plan: RunPlan | None = None,
 ) -> Configurations:
     """``count`` states of the nominal task, run in the kinematic loop with nobody in the cell
-    (every region far away, the filter disabled): the configurations the task visits."""
-    frame_ids, task_point = task_frame_index(cell)
-    reference = build_reference(cell, frame_ids, task_point)
-    dt = cell.spec.controller.dt
-    steps = int(np.ceil((reference.duration_s + SETTLE_S + 1.0) / dt))
+    (every region far away, the filter disabled): the configurations the task visits.
+    ``plan``: the cell's run plan (else built here, with ``cache``)."""
+    rp = plan if plan is not None else RunPlan.from_cell(cell, cache=cache)
+    steps = int(np.ceil((rp.reference.duration_s + SETTLE_S + 1.0) / rp.dt))
     R = len(cell.regions)
     far = np.full((steps, R, 3), FAR_M)
     zeros = np.zeros((steps, R, 3))
     track = HumanTrack(far, zeros, far, zeros, zeros)
-    cache = cache or CoveringCache(cell.spec.safety.ellipses)
-    safety = make_filter(cell, 1.0, enabled=False, solver=solver, cache=cache)
-    spec = run_spec(cell, "nominal", steps, reference=reference)
-    log = run(spec, safety, track, KinematicPlant(dt))
+    safety = rp.make_filter(1.0, enabled=False, solver=solver)
+    log = run(rp.run_spec("nominal", steps), safety, track, rp.kinematic_plant())
     return configurations_from_log(log, count, "nominal task, nobody in the cell")
 
 
@@ -407,6 +409,7 @@ def certify(
     closed_loop_samples: int = 30,
     criterion: Criterion = "contact",
     horizon_s: float = 1.0,
+    plan: RunPlan | None = None,
 ) -> Certificate:
     """Sample the ZCBF-feasibility check of ``cell`` (module docstring) and the closed-loop
     certificate (``isocert.jobs.certify_brake``).
@@ -428,6 +431,7 @@ def certify(
         criterion: of the brake's forward run: ``contact`` (no contact faster than v_PFL)
             or ``safe_set`` (also never across the braking curve).
         horizon_s: longest forward run of the brake [s]; still active then: uncertified.
+        plan: the cell's run plan (else built here, with ``cache``).
     """
     lo, hi = scales
     if not (0.0 < lo <= hi < 1.0):
@@ -447,9 +451,10 @@ def certify(
     if not (finite and max_distance_m > 0.0):
         raise ModelError(f"certify: max_distance_m = {max_distance_m} m; pass a distance > 0")
     gammas = tuple(float(g) for g in (gammas or cell.spec.safety.gamma))
-    cache = cache or CoveringCache(cell.spec.safety.ellipses)
+    rp = plan if plan is not None else RunPlan.from_cell(cell, cache=cache)
+    cache = rp.cache
     if isinstance(configurations, int):
-        configurations = nominal_configurations(cell, configurations, solver=solver, cache=cache)
+        configurations = nominal_configurations(cell, configurations, solver=solver, plan=rp)
     if configurations.q.shape[1] != cell.robot.n:
         raise ModelError(
             f"certify: configurations have {configurations.q.shape[1]} joints, the robot "
@@ -467,7 +472,7 @@ def certify(
         coverage_columns=coverage_columns,
         worst=worst,
     )
-    safety = make_filter(cell, gammas[0], enabled=True, solver=solver, cache=cache)
+    safety = rp.make_filter(gammas[0], enabled=True, solver=solver)
     sampler = _Sampler(cell, safety, settings, np.random.default_rng(seed))
     for c in range(configurations.t_s.shape[0]):
         sampler.configuration(c, configurations.q[c], configurations.qdot[c])

@@ -142,12 +142,10 @@ def human_bound(cell: Cell, mode: HumanBoundMode = "cell") -> HumanBound:
         raise CellError("--human-bound", "", f"{mode!r}; expected 'cell' or 'motion'")
     if h.motion is None:
         raise CellError(str(cell.path), "human.motion", "a motion, for --human-bound motion")
-    from isocert.sim.scenario import build_reference, human_motion, task_frame_index
+    from isocert.sim.plan import RunPlan
+    from isocert.sim.scenario import human_motion
 
-    frame_ids, task_point = task_frame_index(cell)
-    duration = cell.spec.sim.duration or (
-        2.0 * build_reference(cell, frame_ids, task_point).duration_s + 2.0
-    )
+    duration = cell.spec.sim.duration or RunPlan.from_cell(cell).default_horizon_s
     truth, _ = human_motion(cell, duration, cell.spec.sim.seed)
     speed = float(np.max(np.linalg.norm(truth.velocity, axis=2)))
     accel = float(np.max(np.linalg.norm(truth.acceleration, axis=2)))

@@ -29,10 +29,10 @@ from typing import Any, Literal
 
 from isocert.errors import CellError, ModelError
 from isocert.evidence.verdict import energy_ratio, run_checks
-from isocert.jobs.simulate import RunResult, horizon_s, simulate_cell
+from isocert.jobs.simulate import RunResult, simulate_cell
 from isocert.methods import METHODS, NotApplicableError, make_method, takes_gamma
 from isocert.model.build import Cell, load_cell
-from isocert.sim.scenario import build_reference, task_frame_index
+from isocert.sim.plan import RunPlan
 
 COMPARISON_VERSION = 1
 RunVerdict = Literal["PASS", "FAIL", "INCOMPLETE", "NOT APPLICABLE"]
@@ -208,8 +208,7 @@ def compare(
 
 
 def _horizon(cell: Cell, methods: Sequence[Any]) -> float:
-    frame_ids, task_point = task_frame_index(cell)
-    return horizon_s(cell, build_reference(cell, frame_ids, task_point), methods)
+    return RunPlan.from_cell(cell).horizon_s(methods)
 
 
 def _not_applicable(method: str, reason: str) -> ComparedRun:
@@ -230,15 +229,16 @@ def _execute(jobs: list[_Job], workers: int) -> dict[tuple[str, str], list[Compa
 
 def run_job(job: _Job) -> list[ComparedRun]:
     """One cell, one method (every gamma for the ZCBF); runs in a worker process."""
-    from isocert.sim.loop import KinematicPlant
     from isocert.sim.runtime import tune_malloc
 
     tune_malloc()
     cell = load_cell(job.cell)
-    plant = (lambda c: KinematicPlant(c.spec.controller.dt)) if job.kinematic else None
+    plan = RunPlan.from_cell(cell)
+    plant = (lambda c: plan.kinematic_plant()) if job.kinematic else None
     try:
         result = simulate_cell(
             cell,
+            plan=plan,
             methods=[job.method],
             gammas=job.gammas,
             duration_s=job.horizon_s,

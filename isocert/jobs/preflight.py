@@ -105,7 +105,8 @@ def preflight(
 ) -> Preflight:
     """Check what `simulate` checks before it runs (module docstring); ``motion=False``
     skips reading the human motion (the run reads it again)."""
-    from isocert.jobs.simulate import horizon_s, planned_runs
+    from isocert.jobs.simulate import planned_runs
+    from isocert.sim.plan import run_horizon_s
     from isocert.sim.scenario import build_reference, method_for, motion_source, task_frame_index
 
     file = str(cell.path)
@@ -128,7 +129,9 @@ def preflight(
     except ModelError as exc:
         raise CellError(file, "sim.methods", str(exc)) from None
     scale = max(slowest / max(reference.duration_s, dt), 1.0)
-    horizon = float(duration_s) if duration_s is not None else horizon_s(cell, reference, methods)
+    horizon = (
+        float(duration_s) if duration_s is not None else run_horizon_s(cell, reference, methods)
+    )
     steps = check_steps(cell, horizon, duration_s, len(plan))
     description = ""
     if motion:

@@ -150,7 +150,7 @@ def _job(args: tuple[str, SensingPoint, tuple[float, ...] | None, int]) -> list[
     """Worker: the zcbf runs of ``cell_path`` at one sensing point."""
     from isocert.evidence.verdict import run_checks, verdict_of
     from isocert.jobs.simulate import simulate_cell
-    from isocert.sim.loop import KinematicPlant
+    from isocert.sim.plan import RunPlan
     from isocert.sim.runtime import tune_malloc
 
     cell_path, point, gammas, seed = args
@@ -165,12 +165,14 @@ def _job(args: tuple[str, SensingPoint, tuple[float, ...] | None, int]) -> list[
     from dataclasses import replace
 
     cell = replace(base, spec=parse_cell(data, cell_path))
+    plan = RunPlan.from_cell(cell)
     result = simulate_cell(
         cell,
         gammas=gammas,
         seed=seed,
         methods=["zcbf"],
-        plant_factory=lambda c: KinematicPlant(c.spec.controller.dt),
+        plant_factory=lambda c: plan.kinematic_plant(),
+        plan=plan,
     )
     results = result.to_json()
     out = []

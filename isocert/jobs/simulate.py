@@ -11,7 +11,7 @@ import csv
 import hashlib
 import json
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from isocert import __version__
+from isocert.errors import ModelError
 from isocert.evidence.checks import (
     CONTROL_POINT,
     Contact,
@@ -41,10 +42,9 @@ from isocert.evidence.verdict import energy_ratio
 from isocert.files import atomic_open, atomic_write
 from isocert.human import HumanSamples
 from isocert.jobs.preflight import preflight
-from isocert.methods import Method, Outcome, takes_gamma
+from isocert.methods import Outcome, takes_gamma
 from isocert.model.build import Cell
 from isocert.safety.covering import CoveringCache
-from isocert.sim.control import Reference
 from isocert.sim.loop import (
     CYCLE_SPEED_M_S,
     CYCLE_TOLERANCE_M,
@@ -55,15 +55,8 @@ from isocert.sim.loop import (
     RunLog,
     run,
 )
-from isocert.sim.scenario import (
-    build_reference,
-    human_motion,
-    human_track,
-    make_filter,
-    method_for,
-    run_spec,
-    task_frame_index,
-)
+from isocert.sim.plan import RunPlan
+from isocert.sim.scenario import human_motion, human_track
 
 RESULTS_VERSION = 1
 #: Joint speeds below this count as "the robot was at rest" in a run's sentence [rad/s].
@@ -245,6 +238,7 @@ def simulate_cell(
     progress: Callable[[int], None] | None = None,
     cache: CoveringCache | None = None,
     methods: Sequence[str] | None = None,
+    plan: RunPlan | None = None,
 ) -> SimulationResult:
     """Run every planned method on ``cell``; returns the logs and the checks.
 
@@ -256,34 +250,30 @@ def simulate_cell(
     cannot run on the cell (a speed cap at v_PFL = 0) is a CellError on ``sim.methods``.
     The horizon is the same for every method, so they all see the same human motion:
     ``duration_s``, else ``sim.duration``, else 2 x the slowest planned reference + 2 s.
+    ``plan`` is the cell's ``RunPlan`` when the caller has one (else built here, with
+    ``cache``; ``cache`` is ignored when ``plan`` is given: the plan holds its cache).
     """
     preflight(cell, gammas=gammas, duration_s=duration_s, seed=seed, motion=False)
     seed = cell.spec.sim.seed if seed is None else seed
-    dt = cell.spec.controller.dt
-    frame_ids, task_point = task_frame_index(cell)
-    reference = build_reference(cell, frame_ids, task_point)
-    plan = planned_runs(cell, gammas, methods)
-    configured = {name: method_for(cell, name) for name, _ in plan}
-    horizon = (
-        float(duration_s)
-        if duration_s is not None
-        else horizon_s(cell, reference, configured.values())
-    )
+    rp = plan if plan is not None else RunPlan.from_cell(cell, cache=cache)
+    if rp.cell is not cell:
+        raise ModelError("simulate: the run plan is of another cell")
+    dt, reference = rp.dt, rp.reference
+    runs = planned_runs(cell, gammas, methods)
+    configured = {name: rp.method(name) for name, _ in runs}
+    horizon = float(duration_s) if duration_s is not None else rp.horizon_s(configured.values())
     truth, seen = human_motion(cell, horizon, seed)
     order = [r.id for r in cell.regions]
     track = human_track(truth, seen, order, bound=cell.spec.human.sensing.bound)
-    cache = cache or CoveringCache(cell.spec.safety.ellipses)
     mu = np.array([cell.regions[r].limits.reduced_mass_kg for r in _region_of_pair(cell)])
-    nominal_path = reference.sample_many(np.arange(0.0, reference.duration_s + dt, dt))[0]
-    targets = reference.sample_many(np.asarray(reference.segment_end_times))[0]
     results = []
-    for name, gamma in plan:
+    for name, gamma in runs:
         method = configured[name]
         label = name if gamma is None else f"{name}_gamma{gamma:g}"
         enabled = method.filtered and cell.spec.safety.filter == "zcbf"
-        safety = make_filter(cell, gamma or 1.0, enabled=enabled, solver=solver, cache=cache)
+        safety = rp.make_filter(gamma or 1.0, enabled=enabled, solver=solver)
         scale = method.planned_duration_s(reference) / max(reference.duration_s, dt)
-        spec = run_spec(cell, method, track.steps, reference=reference, gamma=gamma)
+        spec = rp.run_spec(method, track.steps, gamma=gamma)
         if on_run_start is not None:
             on_run_start(label, track.steps)
         t0 = time.perf_counter()
@@ -292,13 +282,16 @@ def simulate_cell(
 
             log = run_in_pybullet(spec, safety, track, cell, progress=progress)
         else:
-            log = run(spec, safety, track, plant_factory(cell), progress=progress)
+            plant = rp.check_plant(plant_factory(cell))
+            log = run(spec, safety, track, plant, progress=progress)
         wall = time.perf_counter() - t0
         result = _evaluate(
-            cell, label, name, gamma, log, safety, mu, nominal_path, wall, scale, targets, truth
-        )
-        sentence = method.explain(_outcome(cell, result, frame_ids, track))
+            cell, label, name, gamma, log, safety, mu, rp.nominal_path, wall, scale, rp.targets,
+            truth,
+        )  # fmt: skip
+        sentence = method.explain(_outcome(cell, result, rp.frame_ids, track))
         results.append(replace(result, outcome=sentence, method_settings=dict(method.settings())))
+    cache = rp.cache
     return SimulationResult(
         cell=cell,
         runs=tuple(results),
@@ -308,17 +301,8 @@ def simulate_cell(
         mode=cell.spec.sim.mode,
         covering_builds=cache.builds,
         covering_build_s=cache.build_seconds,
-        nominal_path=nominal_path,
+        nominal_path=rp.nominal_path,
     )
-
-
-def horizon_s(cell: Cell, reference: Reference, methods: Iterable[Method]) -> float:
-    """The default horizon of every run [s]: ``sim.duration``, else 2 x the slowest
-    planned reference of ``methods`` + 2 s."""
-    if cell.spec.sim.duration is not None:
-        return float(cell.spec.sim.duration)
-    slowest = max((m.planned_duration_s(reference) for m in methods), default=0.0)
-    return 2.0 * max(slowest, float(reference.duration_s)) + 2.0
 
 
 def _outcome(cell: Cell, r: RunResult, frame_ids: tuple[int, ...], track: HumanTrack) -> Outcome:

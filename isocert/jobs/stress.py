@@ -281,12 +281,9 @@ class StressResult:
 
 def draw_variants(cell: Cell, settings: StressSettings) -> list[tuple[int, str, dict[str, Any]]]:
     """(seed, kind, cell file content) of every sample, in index order (module docstring)."""
-    from isocert.sim.scenario import build_reference, task_frame_index
+    from isocert.sim.plan import RunPlan
 
-    frame_ids, task_point = task_frame_index(cell)
-    reference = build_reference(cell, frame_ids, task_point)
-    dt = cell.spec.controller.dt
-    path = reference.sample_many(np.arange(0.0, reference.duration_s + dt, dt))[0]  # (T, 3)
+    path = RunPlan.from_cell(cell).nominal_path  # (T, 3) m, every control step
     takes = [_TakeInfo.read(t, cell) for t in settings.takes]
     base = cell.spec.model_dump(mode="json")
     base["robot"]["urdf"] = str(cell.urdf_path)
@@ -571,10 +568,9 @@ def stress(
 
 
 def _default_horizon(cell: Cell) -> float:
-    from isocert.sim.scenario import build_reference, task_frame_index
+    from isocert.sim.plan import RunPlan
 
-    frame_ids, task_point = task_frame_index(cell)
-    return 2.0 * build_reference(cell, frame_ids, task_point).duration_s + 2.0
+    return RunPlan.from_cell(cell).default_horizon_s
 
 
 def _validate(s: StressSettings) -> None:
@@ -697,8 +693,8 @@ _CACHES: dict[int, Any] = {}
 def run_job(job: _Job) -> SampleOutcome:
     """Simulate one variant (in a worker process); the base cell is loaded once per process."""
     from isocert.jobs.simulate import simulate_cell
-    from isocert.safety.covering import CoveringCache
-    from isocert.sim.loop import KinematicPlant
+    from isocert.sim.covering_store import cached_coverings
+    from isocert.sim.plan import RunPlan
 
     tune_malloc()
     base = _BASES.get(job.base_path)
@@ -710,15 +706,11 @@ def run_job(job: _Job) -> SampleOutcome:
     n = spec.safety.ellipses
     cache = _CACHES.get(n)
     if cache is None:
-        cache = _CACHES[n] = CoveringCache(n)
-    factory = None
-    if job.plant == "kinematic":
-
-        def factory(c: Cell) -> KinematicPlant:
-            return KinematicPlant(c.spec.controller.dt)
-
+        cache = _CACHES[n] = cached_coverings(n)
+    plan = RunPlan.from_cell(cell, cache=cache)
+    factory = (lambda c: plan.kinematic_plant()) if job.plant == "kinematic" else None
     t0 = time.perf_counter()
-    result = simulate_cell(cell, solver=job.solver, plant_factory=factory, cache=cache)
+    result = simulate_cell(cell, solver=job.solver, plant_factory=factory, plan=plan)
     wall = time.perf_counter() - t0
     runs = tuple(_summary(r) for r in result.runs)
     speed = float(np.linalg.norm(result.human.velocity, axis=2).max(initial=0.0))

@@ -33,9 +33,10 @@ from numpy.typing import NDArray
 
 from isocert.errors import ModelError
 from isocert.model.robot import PointKinematics
+from isocert.safety.bounds import PairBounds, bounds_along, safe_set_for
 from isocert.safety.covering import Covering, CoveringCache
 from isocert.safety.qp import INACTIVE, QpBackend, QpProblem, QpSolution
-from isocert.safety.safeset import Braking, Kind, SafeSetParams, make_safe_set
+from isocert.safety.safeset import Braking, Kind, SafeSetParams
 from isocert.safety.zcbf import (
     PairGeometry,
     barrier_terms,
@@ -389,15 +390,17 @@ class SafetyFilter:
         human_velocity: FloatArray,
         *,
         true_radius: bool = False,
-    ) -> tuple[PairGeometry, FloatArray, FloatArray, FloatArray, FloatArray]:
+    ) -> PairBounds:
         """Geometry and the bounds along u_s of every pair (eqs. 7-13).
 
-        Returns (geometry, u_s^T J (P, n), u_s . Jdot qdot (P,) m/s^2, v_max (P,) m/s,
-        a_max (P,) m/s^2). Used for control (estimated human, radii with the sensing margin)
-        and for checks (true human, ``true_radius``).
+        Returns ``PairBounds`` (geometry, u_s^T J (P, n), u_s . Jdot qdot (P,) m/s^2, v_max
+        (P,) m/s, a_max (P,) m/s^2). Used for control (estimated human, radii with the sensing
+        margin) and for checks (true human, ``true_radius``).
         """
         if self._fast is not None:
-            return self._fast.pair_bounds(kin, qdot, human_position, human_velocity, true_radius)
+            return PairBounds(
+                *self._fast.pair_bounds(kin, qdot, human_position, human_velocity, true_radius)
+            )
         return self.pair_bounds_reference(
             kin, qdot, human_position, human_velocity, true_radius=true_radius
         )
@@ -410,7 +413,7 @@ class SafetyFilter:
         human_velocity: FloatArray,
         *,
         true_radius: bool = False,
-    ) -> tuple[PairGeometry, FloatArray, FloatArray, FloatArray, FloatArray]:
+    ) -> PairBounds:
         """``pair_bounds`` in NumPy: the reference implementation (hot path "numpy")."""
         pr = self.pairs
         ci, ri = pr.point_index, pr.region_index
@@ -418,30 +421,16 @@ class SafetyFilter:
         geo = pair_geometry(
             kin.position[ci], kin.velocity[ci], human_position[ri], human_velocity[ri], radius
         )
-        uJ = np.einsum("pi,pij->pj", geo.u_s, kin.jacobian[ci])  # (P, n)
-        u_drift = np.einsum("pi,pi->p", geo.u_s, kin.drift[ci])
-        abs_uJ = np.abs(uJ)
-        v_max = abs_uJ @ self.qdot_max
+        J, drift = kin.jacobian[ci], kin.drift[ci]
         if self.settings.braking_accel == "paper":
-            a_max = u_drift + abs_uJ @ self.qddot_max
+            avail = self.qddot_max
         else:
-            a_max = u_drift + (abs_uJ * self._braking_room(uJ, qdot)).sum(axis=1)
-        return geo, uJ, u_drift, v_max, a_max
+            avail = self._braking_room(np.einsum("pi,pij->pj", geo.u_s, J), qdot)
+        return PairBounds(geo, *bounds_along(geo.u_s, J, drift, self.qdot_max, avail))
 
     def safe_set(self, pair: int, v_max: float, a_max: float) -> SafeSetParams:
         """The safe set of one pair for the given bounds, with the run's settings."""
-        s = self.settings
-        return make_safe_set(
-            float(self.pairs.v_pfl[pair]),
-            v_max,
-            a_max,
-            braking=s.braking,
-            v_star=s.v_star,
-            kind=s.kind,
-            v_h_max=s.v_h_max,
-            v_up=s.v_up,
-            d_max=s.d_max,
-        )
+        return safe_set_for(self.settings, float(self.pairs.v_pfl[pair]), v_max, a_max)
 
     def _braking_room(self, uJ: FloatArray, qdot: FloatArray) -> FloatArray:
         """Per-pair, per-joint acceleration credited to braking along +u_s [rad/s^2] (P, n),

@@ -1,0 +1,37 @@
+"""The figures of ``isocert analyze``: the paper's Figs. 1, 3, 4 per pair and the robot spheres.
+
+``write_analysis`` writes what an analysis leaves in a results folder: ``analysis.json``
+(``isocert.jobs.analysis.write_analysis_json``), then for every pair Fig. 1 (safe set),
+Fig. 3 (covering) and Fig. 4 (barrier) as PNG + SVG, and ``robot_spheres.png``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from isocert.jobs.analysis import AnalysisResult, write_analysis_json
+
+
+def pair_folder(out: Path, index: int, pair: str) -> Path:
+    """Where the figures of the index-th pair go: the first pair's beside analysis.json,
+    the others in ``pairs/<pair>/`` (':' -> '_')."""
+    return out if index == 0 else out / "pairs" / pair.replace(":", "_")
+
+
+def write_analysis_figures(result: AnalysisResult, out: Path) -> list[Path]:
+    """Figs. 1, 3, 4 (PNG + SVG) of every pair and ``robot_spheres.png``; the files written."""
+    from isocert.report.figures_safeset import figure_barrier, figure_covering, figure_safe_set
+    from isocert.report.figures_spheres import figure_spheres
+
+    written: list[Path] = []
+    for i, pair in enumerate(result.pairs):
+        folder = pair_folder(out, i, pair.pair)
+        for make in (figure_safe_set, figure_covering, figure_barrier):
+            written += list(make(pair.params, pair.covering, folder))
+    written.append(figure_spheres(result.cell, out))  # what the filter protects
+    return written
+
+
+def write_analysis(result: AnalysisResult, out: Path) -> list[Path]:
+    """analysis.json and every figure of the analysis under ``out``; the files written."""
+    return [write_analysis_json(result, out), *write_analysis_figures(result, out)]
