@@ -12,6 +12,7 @@ import pytest
 
 from isocert.errors import ModelError
 from isocert.safety import covering as covmod
+from isocert.safety import covering_fit
 from isocert.safety.covering import (
     Covering,
     CoveringCache,
@@ -62,11 +63,11 @@ def test_max_scale_is_tight() -> None:
     rng = np.random.default_rng(3)
     for braking, q, s in (("paper", 0.2, 0.0), ("kinematic", 0.3, 0.3), ("paper", 0.0, 0.0)):
         shape = Shape(q, s, 1.0, 1.5, 1.0, braking)  # type: ignore[arg-type]
-        g = covmod._geom(shape)
+        g = covering_fit._geom(shape)
         D = rng.uniform(0.0, 1.6, 400)
         V = rng.uniform(-1.0, 1.5, 400)
         rho = np.exp(rng.uniform(-3.0, 2.0, 400))
-        b = covmod._max_scale(g, D, V, rho)
+        b = covering_fit._max_scale(g, D, V, rho)
         ok = b > 0
         assert ok.sum() > 200
         D, V, rho, b = D[ok], V[ok], rho[ok], b[ok]

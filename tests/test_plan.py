@@ -58,9 +58,9 @@ def test_plan_holds_the_recipe_the_helpers_build(cell: Cell, plan: RunPlan) -> N
 
 
 def test_plan_refuses_what_does_not_agree(cell: Cell, plan: RunPlan) -> None:
-    with pytest.raises(ModelError, match="100 ellipses|ellipses asks for 100"):
+    with pytest.raises(ModelError, match=r"ellipses asks for 100"):
         RunPlan.from_cell(cell, cache=CoveringCache(50))
-    with pytest.raises(ModelError, match="FilterSettings.dt"):
+    with pytest.raises(ModelError, match=r"FilterSettings\.dt"):
         dataclasses.replace(plan, settings=dataclasses.replace(plan.settings, dt=0.001))
     with pytest.raises(ModelError, match="the plan's dt"):
         dataclasses.replace(plan, dt=0.004)
@@ -120,7 +120,7 @@ def test_pair_bounds_is_a_named_tuple(plan: RunPlan, hot_path: str) -> None:
     human = kin.position[:1] - np.array([[0.0, 0.0, 0.3]])
     b = safety.pair_bounds(kin, qdot, human, np.zeros((1, 3)))
     assert isinstance(b, PairBounds)
-    geo, uJ, u_drift, v_max, a_max = b  # positional unpacking keeps working
+    geo, uJ, _, v_max, a_max = b  # positional unpacking keeps working
     assert b.geometry is geo and b.v_max is v_max and b.a_max is a_max
     assert geo.d[0] == pytest.approx(0.3 - float(plan.pairs.radius[0]), abs=1e-12)
     J = kin.jacobian[0]

@@ -16,7 +16,7 @@ import pytest
 from test_cell import UR5_URDF, bundled, write_cell
 from test_cli_input import assert_bad_input, run
 
-import isocert.model.robot as robot_module
+import isocert.model.robot_urdf as robot_module
 from isocert.errors import CellError, ModelError, UrdfError
 from isocert.model.build import load_cell
 from isocert.model.robot import RobotModel, resolve_urdf_path

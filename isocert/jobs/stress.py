@@ -693,7 +693,7 @@ _CACHES: dict[int, Any] = {}
 def run_job(job: _Job) -> SampleOutcome:
     """Simulate one variant (in a worker process); the base cell is loaded once per process."""
     from isocert.jobs.simulate import simulate_cell
-    from isocert.sim.covering_store import cached_coverings
+    from isocert.safety.covering import CoveringCache
     from isocert.sim.plan import RunPlan
 
     tune_malloc()
@@ -706,7 +706,7 @@ def run_job(job: _Job) -> SampleOutcome:
     n = spec.safety.ellipses
     cache = _CACHES.get(n)
     if cache is None:
-        cache = _CACHES[n] = cached_coverings(n)
+        cache = _CACHES[n] = CoveringCache(n)
     plan = RunPlan.from_cell(cell, cache=cache)
     factory = (lambda c: plan.kinematic_plant()) if job.plant == "kinematic" else None
     t0 = time.perf_counter()

@@ -36,7 +36,6 @@ from isocert.safety.filter import FilterSettings, PairSpec, SafetyFilter
 from isocert.safety.qp import make_backend
 from isocert.safety.safeset import SafeSetParams
 from isocert.sim.control import Reference
-from isocert.sim.covering_store import cached_coverings
 from isocert.sim.loop import KinematicPlant, Plant, RunSpec
 from isocert.sim.scenario import (
     build_reference,
@@ -177,7 +176,7 @@ class RunPlan(FilterPlan):
     @classmethod
     def from_cell(cls, cell: Cell, *, cache: CoveringCache | None = None) -> RunPlan:
         """The run plan of ``cell`` (it needs a ``task``); ``cache`` default: one backed by
-        the disk store (``isocert.sim.covering_store``).
+        the disk store (``isocert.store``).
 
         Raises:
             CellError: no task, a task frame the robot does not have, a bad task.
@@ -245,6 +244,6 @@ def run_horizon_s(cell: Cell, reference: Reference, methods: Iterable[Method]) -
 def _filter_plan(cell: Cell, cache: CoveringCache | None) -> FilterPlan:
     frame_ids, task_point = task_frame_index(cell)
     settings = filter_settings(cell, 1.0, enabled=True)
-    cache = cache if cache is not None else cached_coverings(settings.ellipses)
+    cache = cache if cache is not None else CoveringCache(settings.ellipses)
     dt = float(cell.spec.controller.dt)
     return FilterPlan(cell, frame_ids, task_point, pair_spec(cell), dt, settings, cache)
