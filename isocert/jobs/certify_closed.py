@@ -210,7 +210,7 @@ def closed_loop(
         bound=bound,
         criterion=criterion,
         horizon_s=float(horizon_s),
-        dt_s=float(cell.spec.controller.dt),
+        dt_s=float(safety.settings.dt),
         search_top_m_s=float(top),
         drawn=len(drawn.states),
         inadmissible_at_bound=len(extra),

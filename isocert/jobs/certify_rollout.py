@@ -90,7 +90,7 @@ def brake_rollout(
     pr = safety.pairs
     ci, r = int(pr.point_index[pair]), int(pr.region_index[pair])
     frame_ids = tuple(c.frame_id for c in cell.control_points)
-    dt = cell.spec.controller.dt
+    dt = safety.settings.dt  # = controller.dt (RunPlan checks it)
     R = len(cell.regions)
     q, qdot = np.array(q0, dtype=float), np.array(qdot0, dtype=float)
     x_h = np.array(x_h0, dtype=float)

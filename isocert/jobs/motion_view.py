@@ -25,10 +25,8 @@ from isocert.human.summary import TakeSummary, read_take, summarize
 from isocert.model.build import Cell, load_cell
 from isocert.sim.scenario import (
     RecordedSpec,
-    build_reference,
     placement_of,
     recorded_take,
-    task_frame_index,
 )
 
 FloatArray = NDArray[np.float64]
@@ -121,10 +119,9 @@ def task_path(cell: Cell) -> FloatArray:
     """(N, 3) nominal path of the task point at the controller period, m (empty: no task)."""
     if cell.spec.task is None:
         return np.zeros((0, 3))
-    frame_ids, task_point = task_frame_index(cell)
-    reference = build_reference(cell, frame_ids, task_point)
-    dt = cell.spec.controller.dt
-    return np.asarray(reference.sample_many(np.arange(0.0, reference.duration_s + dt, dt))[0])
+    from isocert.sim.plan import RunPlan
+
+    return np.array(RunPlan.from_cell(cell).nominal_path)
 
 
 def _same_file(cell: Cell, path: Path) -> bool:

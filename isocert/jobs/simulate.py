@@ -7,13 +7,10 @@ results; ``write_results`` writes ``results.json`` and one ``timeseries.csv`` pe
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import json
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,9 +36,9 @@ from isocert.evidence.checks import (
     with_shares,
 )
 from isocert.evidence.verdict import energy_ratio
-from isocert.files import atomic_open, atomic_write
 from isocert.human import HumanSamples
 from isocert.jobs.preflight import preflight
+from isocert.jobs.simulate_files import approach_components, write_results
 from isocert.methods import Outcome, takes_gamma
 from isocert.model.build import Cell
 from isocert.safety.covering import CoveringCache
@@ -49,7 +46,6 @@ from isocert.sim.loop import (
     CYCLE_SPEED_M_S,
     CYCLE_TOLERANCE_M,
     GEOM_SERIES_PREFIX,
-    LINK_NORMAL_PREFIX,
     HumanTrack,
     Plant,
     RunLog,
@@ -57,6 +53,18 @@ from isocert.sim.loop import (
 )
 from isocert.sim.plan import RunPlan
 from isocert.sim.scenario import human_motion, human_track
+
+__all__ = [
+    "CYCLE_DEFINITION",
+    "RESULTS_VERSION",
+    "RunResult",
+    "SimulationResult",
+    "approach_components",
+    "cell_summary",
+    "planned_runs",
+    "simulate_cell",
+    "write_results",
+]
 
 RESULTS_VERSION = 1
 #: Joint speeds below this count as "the robot was at rest" in a run's sentence [rad/s].
@@ -438,106 +446,3 @@ def _attribute_point(
     robot = -float(np.dot(u, kin.velocity[0]))
     person = float(np.dot(u, human.velocity[k, h]))
     return with_shares(c, robot, person, mu)
-
-
-def write_results(
-    result: SimulationResult, out: Path, meta: dict[str, Any] | None = None
-) -> list[Path]:
-    """Write results.json and <run>/timeseries.csv under ``out``, each atomically.
-
-    ``meta`` (e.g. ``created``, ``command``) is merged into the top level of results.json.
-    """
-    out.mkdir(parents=True, exist_ok=True)
-    data = result.to_json() | (meta or {})
-    written = [atomic_write(out / "results.json", json.dumps(data, indent=2, allow_nan=False))]
-    pairs = result.cell.pair_names
-    joints = result.cell.robot.joint_names
-    human = result.human
-    true_xyz = {g.id: human.position[:, human.names.index(g.id)] for g in result.cell.regions}
-    for r in result.runs:
-        folder = out / r.name
-        folder.mkdir(exist_ok=True)
-        shares = approach_components(result.cell, r.log, human)
-        written.append(
-            _write_timeseries(folder / "timeseries.csv", r, pairs, joints, true_xyz, shares)
-        )
-    return written
-
-
-def approach_components(
-    cell: Cell, log: RunLog, human: HumanSamples
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per step and pair, (T, P) m/s each: the robot point's velocity toward the person
-    (-u . v_e) and the person's toward the robot point (u . v_h), u from the person's centre
-    to the robot point (TRUE motion); their sum is the approach speed -v_rel."""
-    T, P = log.d.shape
-    robot, person = np.zeros((T, P)), np.zeros((T, P))
-    if T == 0 or P == 0:
-        return robot, person
-    ids = [c.frame_id for c in cell.control_points]
-    R = len(cell.regions)
-    h_idx = [human.names.index(g.id) for g in cell.regions]
-    for k in range(T):
-        kin = cell.robot.point_kinematics(log.q[k], log.qdot[k], ids)
-        for p in range(P):
-            c, r = divmod(p, R)
-            dx = kin.position[c] - human.position[k, h_idx[r]]
-            rho = float(np.linalg.norm(dx))
-            if rho < 1e-9:  # coincident centres: no direction, no share
-                continue
-            u = dx / rho
-            robot[k, p] = -float(u @ kin.velocity[c])
-            person[k, p] = float(u @ human.velocity[k, h_idx[r]])
-    return robot, person
-
-
-def _write_timeseries(
-    path: Path,
-    r: RunResult,
-    pairs: Sequence[str],
-    joints: Sequence[str],
-    human_xyz: dict[str, np.ndarray],
-    shares: tuple[np.ndarray, np.ndarray] | None = None,
-) -> Path:
-    log = r.log
-    header = (
-        ["t"]
-        + [f"q.{j}" for j in joints]
-        + [f"qdot.{j}" for j in joints]
-        + ["x_e.x", "x_e.y", "x_e.z"]
-    )
-    header += ["x_ref.x", "x_ref.y", "x_ref.z", "x_nom.x", "x_nom.y", "x_nom.z"]
-    for pair in pairs:
-        header += [f"{pair}.{k}" for k in ("d", "v_rel", "h", "v_pfl", "v_max", "a_max", "active")]
-    header += ["fallback", "infeasible", "outside_covering", "ssm_stop"]
-    T, P = log.d.shape
-    cols = [log.t[:, None], log.q, log.qdot, log.x_task, log.x_ref, log.x_nominal]
-    per_pair = []
-    for p in range(P):
-        per_pair += [
-            log.d[:, p : p + 1],
-            log.v_rel[:, p : p + 1],
-            log.h[:, p : p + 1],
-            np.full((T, 1), r.v_pfl[p]),
-            log.v_max[:, p : p + 1],
-            log.a_max[:, p : p + 1],
-            log.active[:, p : p + 1].astype(float),
-        ]
-    flags = [log.fallback, log.infeasible, log.outside_covering, log.ssm_stop]
-    # contact normals stay in memory (they serve the attribution of contacts)
-    logged = {k: v for k, v in log.extra.items() if not k.startswith(LINK_NORMAL_PREFIX)}
-    header += list(logged)
-    extra = [v[:, None] for v in logged.values()]
-    for region, xyz in human_xyz.items():  # the TRUE human motion, as the checks see it
-        header += [f"human.{region}.{axis}" for axis in "xyz"]
-        extra.append(xyz[:T])
-    if shares is not None:  # who moves into whom, per pair (m/s, toward each other)
-        for p, pair in enumerate(pairs):
-            header += [f"{pair}.v_robot_toward", f"{pair}.v_person_toward"]
-            extra += [shares[0][:, p : p + 1], shares[1][:, p : p + 1]]
-    table = np.hstack(cols + per_pair + [f[:, None].astype(float) for f in flags] + extra)
-    with atomic_open(path, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        writer.writerows(np.round(table, 9).tolist())
-    return path

@@ -1,0 +1,127 @@
+"""The files of ``isocert simulate``: ``results.json`` and one ``<run>/timeseries.csv`` per run.
+
+Written atomically from a ``SimulationResult`` (``isocert.jobs.simulate``); the CSV holds the
+time series of a run (joints, task point, per pair d, v_rel, h, v_pfl, v_max, a_max, active,
+the flags, PyBullet distances, the TRUE human motion, and who moves into whom per pair).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from isocert.files import atomic_open, atomic_write
+from isocert.human import HumanSamples
+from isocert.model.build import Cell
+from isocert.sim.loop import LINK_NORMAL_PREFIX, RunLog
+
+if TYPE_CHECKING:
+    from isocert.jobs.simulate import RunResult, SimulationResult
+
+
+def write_results(
+    result: SimulationResult, out: Path, meta: dict[str, Any] | None = None
+) -> list[Path]:
+    """Write results.json and <run>/timeseries.csv under ``out``, each atomically.
+
+    ``meta`` (e.g. ``created``, ``command``) is merged into the top level of results.json.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    data = result.to_json() | (meta or {})
+    written = [atomic_write(out / "results.json", json.dumps(data, indent=2, allow_nan=False))]
+    pairs = result.cell.pair_names
+    joints = result.cell.robot.joint_names
+    human = result.human
+    true_xyz = {g.id: human.position[:, human.names.index(g.id)] for g in result.cell.regions}
+    for r in result.runs:
+        folder = out / r.name
+        folder.mkdir(exist_ok=True)
+        shares = approach_components(result.cell, r.log, human)
+        written.append(
+            _write_timeseries(folder / "timeseries.csv", r, pairs, joints, true_xyz, shares)
+        )
+    return written
+
+
+def approach_components(
+    cell: Cell, log: RunLog, human: HumanSamples
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per step and pair, (T, P) m/s each: the robot point's velocity toward the person
+    (-u . v_e) and the person's toward the robot point (u . v_h), u from the person's centre
+    to the robot point (TRUE motion); their sum is the approach speed -v_rel."""
+    T, P = log.d.shape
+    robot, person = np.zeros((T, P)), np.zeros((T, P))
+    if T == 0 or P == 0:
+        return robot, person
+    ids = [c.frame_id for c in cell.control_points]
+    R = len(cell.regions)
+    h_idx = [human.names.index(g.id) for g in cell.regions]
+    for k in range(T):
+        kin = cell.robot.point_kinematics(log.q[k], log.qdot[k], ids)
+        for p in range(P):
+            c, r = divmod(p, R)
+            dx = kin.position[c] - human.position[k, h_idx[r]]
+            rho = float(np.linalg.norm(dx))
+            if rho < 1e-9:  # coincident centres: no direction, no share
+                continue
+            u = dx / rho
+            robot[k, p] = -float(u @ kin.velocity[c])
+            person[k, p] = float(u @ human.velocity[k, h_idx[r]])
+    return robot, person
+
+
+def _write_timeseries(
+    path: Path,
+    r: RunResult,
+    pairs: Sequence[str],
+    joints: Sequence[str],
+    human_xyz: dict[str, np.ndarray],
+    shares: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Path:
+    log = r.log
+    header = (
+        ["t"]
+        + [f"q.{j}" for j in joints]
+        + [f"qdot.{j}" for j in joints]
+        + ["x_e.x", "x_e.y", "x_e.z"]
+    )
+    header += ["x_ref.x", "x_ref.y", "x_ref.z", "x_nom.x", "x_nom.y", "x_nom.z"]
+    for pair in pairs:
+        header += [f"{pair}.{k}" for k in ("d", "v_rel", "h", "v_pfl", "v_max", "a_max", "active")]
+    header += ["fallback", "infeasible", "outside_covering", "ssm_stop"]
+    T, P = log.d.shape
+    cols = [log.t[:, None], log.q, log.qdot, log.x_task, log.x_ref, log.x_nominal]
+    per_pair = []
+    for p in range(P):
+        per_pair += [
+            log.d[:, p : p + 1],
+            log.v_rel[:, p : p + 1],
+            log.h[:, p : p + 1],
+            np.full((T, 1), r.v_pfl[p]),
+            log.v_max[:, p : p + 1],
+            log.a_max[:, p : p + 1],
+            log.active[:, p : p + 1].astype(float),
+        ]
+    flags = [log.fallback, log.infeasible, log.outside_covering, log.ssm_stop]
+    # contact normals stay in memory (they serve the attribution of contacts)
+    logged = {k: v for k, v in log.extra.items() if not k.startswith(LINK_NORMAL_PREFIX)}
+    header += list(logged)
+    extra = [v[:, None] for v in logged.values()]
+    for region, xyz in human_xyz.items():  # the TRUE human motion, as the checks see it
+        header += [f"human.{region}.{axis}" for axis in "xyz"]
+        extra.append(xyz[:T])
+    if shares is not None:  # who moves into whom, per pair (m/s, toward each other)
+        for p, pair in enumerate(pairs):
+            header += [f"{pair}.v_robot_toward", f"{pair}.v_person_toward"]
+            extra += [shares[0][:, p : p + 1], shares[1][:, p : p + 1]]
+    table = np.hstack(cols + per_pair + [f[:, None].astype(float) for f in flags] + extra)
+    with atomic_open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        writer.writerows(np.round(table, 9).tolist())
+    return path
