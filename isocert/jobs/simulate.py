@@ -7,18 +7,16 @@ results; ``write_results`` writes ``results.json`` and one ``timeseries.csv`` pe
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import json
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from isocert import __version__
+from isocert.errors import ModelError
 from isocert.evidence.checks import (
     CONTROL_POINT,
     Contact,
@@ -38,32 +36,35 @@ from isocert.evidence.checks import (
     with_shares,
 )
 from isocert.evidence.verdict import energy_ratio
-from isocert.files import atomic_open, atomic_write
 from isocert.human import HumanSamples
 from isocert.jobs.preflight import preflight
-from isocert.methods import Method, Outcome, takes_gamma
+from isocert.jobs.simulate_files import approach_components, write_results
+from isocert.methods import Outcome, takes_gamma
 from isocert.model.build import Cell
 from isocert.safety.covering import CoveringCache
-from isocert.sim.control import Reference
 from isocert.sim.loop import (
     CYCLE_SPEED_M_S,
     CYCLE_TOLERANCE_M,
     GEOM_SERIES_PREFIX,
-    LINK_NORMAL_PREFIX,
     HumanTrack,
     Plant,
     RunLog,
     run,
 )
-from isocert.sim.scenario import (
-    build_reference,
-    human_motion,
-    human_track,
-    make_filter,
-    method_for,
-    run_spec,
-    task_frame_index,
-)
+from isocert.sim.plan import RunPlan
+from isocert.sim.scenario import human_motion, human_track
+
+__all__ = [
+    "CYCLE_DEFINITION",
+    "RESULTS_VERSION",
+    "RunResult",
+    "SimulationResult",
+    "approach_components",
+    "cell_summary",
+    "planned_runs",
+    "simulate_cell",
+    "write_results",
+]
 
 RESULTS_VERSION = 1
 #: Joint speeds below this count as "the robot was at rest" in a run's sentence [rad/s].
@@ -245,6 +246,7 @@ def simulate_cell(
     progress: Callable[[int], None] | None = None,
     cache: CoveringCache | None = None,
     methods: Sequence[str] | None = None,
+    plan: RunPlan | None = None,
 ) -> SimulationResult:
     """Run every planned method on ``cell``; returns the logs and the checks.
 
@@ -256,34 +258,30 @@ def simulate_cell(
     cannot run on the cell (a speed cap at v_PFL = 0) is a CellError on ``sim.methods``.
     The horizon is the same for every method, so they all see the same human motion:
     ``duration_s``, else ``sim.duration``, else 2 x the slowest planned reference + 2 s.
+    ``plan`` is the cell's ``RunPlan`` when the caller has one (else built here, with
+    ``cache``; ``cache`` is ignored when ``plan`` is given: the plan holds its cache).
     """
     preflight(cell, gammas=gammas, duration_s=duration_s, seed=seed, motion=False)
     seed = cell.spec.sim.seed if seed is None else seed
-    dt = cell.spec.controller.dt
-    frame_ids, task_point = task_frame_index(cell)
-    reference = build_reference(cell, frame_ids, task_point)
-    plan = planned_runs(cell, gammas, methods)
-    configured = {name: method_for(cell, name) for name, _ in plan}
-    horizon = (
-        float(duration_s)
-        if duration_s is not None
-        else horizon_s(cell, reference, configured.values())
-    )
+    rp = plan if plan is not None else RunPlan.from_cell(cell, cache=cache)
+    if rp.cell is not cell:
+        raise ModelError("simulate: the run plan is of another cell")
+    dt, reference = rp.dt, rp.reference
+    runs = planned_runs(cell, gammas, methods)
+    configured = {name: rp.method(name) for name, _ in runs}
+    horizon = float(duration_s) if duration_s is not None else rp.horizon_s(configured.values())
     truth, seen = human_motion(cell, horizon, seed)
     order = [r.id for r in cell.regions]
     track = human_track(truth, seen, order, bound=cell.spec.human.sensing.bound)
-    cache = cache or CoveringCache(cell.spec.safety.ellipses)
     mu = np.array([cell.regions[r].limits.reduced_mass_kg for r in _region_of_pair(cell)])
-    nominal_path = reference.sample_many(np.arange(0.0, reference.duration_s + dt, dt))[0]
-    targets = reference.sample_many(np.asarray(reference.segment_end_times))[0]
     results = []
-    for name, gamma in plan:
+    for name, gamma in runs:
         method = configured[name]
         label = name if gamma is None else f"{name}_gamma{gamma:g}"
         enabled = method.filtered and cell.spec.safety.filter == "zcbf"
-        safety = make_filter(cell, gamma or 1.0, enabled=enabled, solver=solver, cache=cache)
+        safety = rp.make_filter(gamma or 1.0, enabled=enabled, solver=solver)
         scale = method.planned_duration_s(reference) / max(reference.duration_s, dt)
-        spec = run_spec(cell, method, track.steps, reference=reference, gamma=gamma)
+        spec = rp.run_spec(method, track.steps, gamma=gamma)
         if on_run_start is not None:
             on_run_start(label, track.steps)
         t0 = time.perf_counter()
@@ -292,13 +290,16 @@ def simulate_cell(
 
             log = run_in_pybullet(spec, safety, track, cell, progress=progress)
         else:
-            log = run(spec, safety, track, plant_factory(cell), progress=progress)
+            plant = rp.check_plant(plant_factory(cell))
+            log = run(spec, safety, track, plant, progress=progress)
         wall = time.perf_counter() - t0
         result = _evaluate(
-            cell, label, name, gamma, log, safety, mu, nominal_path, wall, scale, targets, truth
-        )
-        sentence = method.explain(_outcome(cell, result, frame_ids, track))
+            cell, label, name, gamma, log, safety, mu, rp.nominal_path, wall, scale, rp.targets,
+            truth,
+        )  # fmt: skip
+        sentence = method.explain(_outcome(cell, result, rp.frame_ids, track))
         results.append(replace(result, outcome=sentence, method_settings=dict(method.settings())))
+    cache = rp.cache
     return SimulationResult(
         cell=cell,
         runs=tuple(results),
@@ -308,17 +309,8 @@ def simulate_cell(
         mode=cell.spec.sim.mode,
         covering_builds=cache.builds,
         covering_build_s=cache.build_seconds,
-        nominal_path=nominal_path,
+        nominal_path=rp.nominal_path,
     )
-
-
-def horizon_s(cell: Cell, reference: Reference, methods: Iterable[Method]) -> float:
-    """The default horizon of every run [s]: ``sim.duration``, else 2 x the slowest
-    planned reference of ``methods`` + 2 s."""
-    if cell.spec.sim.duration is not None:
-        return float(cell.spec.sim.duration)
-    slowest = max((m.planned_duration_s(reference) for m in methods), default=0.0)
-    return 2.0 * max(slowest, float(reference.duration_s)) + 2.0
 
 
 def _outcome(cell: Cell, r: RunResult, frame_ids: tuple[int, ...], track: HumanTrack) -> Outcome:
@@ -454,106 +446,3 @@ def _attribute_point(
     robot = -float(np.dot(u, kin.velocity[0]))
     person = float(np.dot(u, human.velocity[k, h]))
     return with_shares(c, robot, person, mu)
-
-
-def write_results(
-    result: SimulationResult, out: Path, meta: dict[str, Any] | None = None
-) -> list[Path]:
-    """Write results.json and <run>/timeseries.csv under ``out``, each atomically.
-
-    ``meta`` (e.g. ``created``, ``command``) is merged into the top level of results.json.
-    """
-    out.mkdir(parents=True, exist_ok=True)
-    data = result.to_json() | (meta or {})
-    written = [atomic_write(out / "results.json", json.dumps(data, indent=2, allow_nan=False))]
-    pairs = result.cell.pair_names
-    joints = result.cell.robot.joint_names
-    human = result.human
-    true_xyz = {g.id: human.position[:, human.names.index(g.id)] for g in result.cell.regions}
-    for r in result.runs:
-        folder = out / r.name
-        folder.mkdir(exist_ok=True)
-        shares = approach_components(result.cell, r.log, human)
-        written.append(
-            _write_timeseries(folder / "timeseries.csv", r, pairs, joints, true_xyz, shares)
-        )
-    return written
-
-
-def approach_components(
-    cell: Cell, log: RunLog, human: HumanSamples
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per step and pair, (T, P) m/s each: the robot point's velocity toward the person
-    (-u . v_e) and the person's toward the robot point (u . v_h), u from the person's centre
-    to the robot point (TRUE motion); their sum is the approach speed -v_rel."""
-    T, P = log.d.shape
-    robot, person = np.zeros((T, P)), np.zeros((T, P))
-    if T == 0 or P == 0:
-        return robot, person
-    ids = [c.frame_id for c in cell.control_points]
-    R = len(cell.regions)
-    h_idx = [human.names.index(g.id) for g in cell.regions]
-    for k in range(T):
-        kin = cell.robot.point_kinematics(log.q[k], log.qdot[k], ids)
-        for p in range(P):
-            c, r = divmod(p, R)
-            dx = kin.position[c] - human.position[k, h_idx[r]]
-            rho = float(np.linalg.norm(dx))
-            if rho < 1e-9:  # coincident centres: no direction, no share
-                continue
-            u = dx / rho
-            robot[k, p] = -float(u @ kin.velocity[c])
-            person[k, p] = float(u @ human.velocity[k, h_idx[r]])
-    return robot, person
-
-
-def _write_timeseries(
-    path: Path,
-    r: RunResult,
-    pairs: Sequence[str],
-    joints: Sequence[str],
-    human_xyz: dict[str, np.ndarray],
-    shares: tuple[np.ndarray, np.ndarray] | None = None,
-) -> Path:
-    log = r.log
-    header = (
-        ["t"]
-        + [f"q.{j}" for j in joints]
-        + [f"qdot.{j}" for j in joints]
-        + ["x_e.x", "x_e.y", "x_e.z"]
-    )
-    header += ["x_ref.x", "x_ref.y", "x_ref.z", "x_nom.x", "x_nom.y", "x_nom.z"]
-    for pair in pairs:
-        header += [f"{pair}.{k}" for k in ("d", "v_rel", "h", "v_pfl", "v_max", "a_max", "active")]
-    header += ["fallback", "infeasible", "outside_covering", "ssm_stop"]
-    T, P = log.d.shape
-    cols = [log.t[:, None], log.q, log.qdot, log.x_task, log.x_ref, log.x_nominal]
-    per_pair = []
-    for p in range(P):
-        per_pair += [
-            log.d[:, p : p + 1],
-            log.v_rel[:, p : p + 1],
-            log.h[:, p : p + 1],
-            np.full((T, 1), r.v_pfl[p]),
-            log.v_max[:, p : p + 1],
-            log.a_max[:, p : p + 1],
-            log.active[:, p : p + 1].astype(float),
-        ]
-    flags = [log.fallback, log.infeasible, log.outside_covering, log.ssm_stop]
-    # contact normals stay in memory (they serve the attribution of contacts)
-    logged = {k: v for k, v in log.extra.items() if not k.startswith(LINK_NORMAL_PREFIX)}
-    header += list(logged)
-    extra = [v[:, None] for v in logged.values()]
-    for region, xyz in human_xyz.items():  # the TRUE human motion, as the checks see it
-        header += [f"human.{region}.{axis}" for axis in "xyz"]
-        extra.append(xyz[:T])
-    if shares is not None:  # who moves into whom, per pair (m/s, toward each other)
-        for p, pair in enumerate(pairs):
-            header += [f"{pair}.v_robot_toward", f"{pair}.v_person_toward"]
-            extra += [shares[0][:, p : p + 1], shares[1][:, p : p + 1]]
-    table = np.hstack(cols + per_pair + [f[:, None].astype(float) for f in flags] + extra)
-    with atomic_open(path, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        writer.writerows(np.round(table, 9).tolist())
-    return path
