@@ -1166,6 +1166,7 @@ def sensitivity(
     else:
         console.print("no sensing setting of the grid passes at every gamma")
     console.print(f"wrote {escape(str(out))}/sensitivity.json and sensitivity.png")
+    console.print(escape(result.not_checked))
     code = {"PASS": EXIT_OK, "FAIL": EXIT_FAIL}.get(result.status, EXIT_INCOMPLETE)
     raise typer.Exit(code)
 

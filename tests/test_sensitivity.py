@@ -45,7 +45,15 @@ def test_frontier_is_the_hardest_passing_sensing_at_every_gamma() -> None:
     # other fails at gamma 1, slow fails: mid is the hardest point passing at both gammas
     assert result.passing_frontier() == (mid,)
     assert result.status == "FAIL"
-    assert SensitivityResult("c", 0, (_run(fast, "PASS"),)).status == "PASS"
+    # Every run passing the point-model checks is still no PASS: the kinematic loop checked
+    # no robot link geometry (the old status was PASS, a fail-open); the JSON says why.
+    passing = SensitivityResult("c", 0, (_run(fast, "PASS"),))
+    assert passing.status == "INCOMPLETE"
+    assert passing.passing_frontier() == (fast,)
+    assert passing.to_json()["not_checked"].startswith(
+        "Every run's status is of the point-model checks; the contacts of the robot links "
+        "(their collision geometry) were not checked"
+    )
     assert SensitivityResult("c", 0, ()).status == "INCOMPLETE"
 
 
@@ -61,6 +69,7 @@ def test_command_writes_the_sweep_and_exits_by_its_status(tmp_path: Path) -> Non
     result = CliRunner().invoke(app, args)
     written = json.loads((out / "sensitivity.json").read_text())
     assert result.exit_code == {"PASS": 0, "FAIL": 1, "INCOMPLETE": 3}[written["status"]]
+    assert written["status"] != "PASS"  # the kinematic loop checks no robot link geometry
     assert [r["sensing"]["latency_s"] for r in written["runs"]] == [0.0, 0.05]
     assert all(r["gamma"] == 15.0 for r in written["runs"])
     assert (out / "sensitivity.png").is_file() and (out / "manifest.json").is_file()

@@ -21,6 +21,9 @@ from isocert.evidence.verdict import (
     Check,
     Verdict,
     decide,
+    family_results,
+    point_model_checks,
+    run_checks,
     verdict_of,
 )
 
@@ -458,8 +461,9 @@ def _stress_run(
     }
 
 
-def _stress(*runs: dict[str, Any]) -> dict[str, Any]:
+def _stress(*runs: dict[str, Any], plant: str = "pybullet") -> dict[str, Any]:
     return {
+        "settings": {"plant": plant},
         "samples": [{"index": i, "runs": [r]} for i, r in enumerate(runs)],
         "worst": [{"index": 0, "file": "worst/sample_0000.yaml"}],
     }
@@ -469,6 +473,64 @@ def test_a_stress_test_that_met_the_person_and_completed_passes() -> None:
     v = decide(_results(), _analysis(), stress=_stress(_stress_run(), _stress_run()))
     assert (v.status, v.exit_code) == ("PASS", 0)
     assert "Stress test: 2 of 2 runs met the person, 2 completed their task cycle." in _text(v)
+
+
+@pytest.mark.parametrize("plant", ["kinematic", None])
+def test_a_stress_test_in_the_kinematic_loop_is_incomplete_not_pass(plant: str | None) -> None:
+    """The kinematic loop (the default of ``isocert stress``) checks no robot link geometry:
+    the stress family is INCOMPLETE (the old code passed it), with what did not run and how
+    to run it; a plant not recorded is the same (fail closed)."""
+    stress = _stress(_stress_run(), _stress_run(), plant="kinematic")
+    if plant is None:
+        del stress["settings"]["plant"]
+    v = decide(_results(), _analysis(), stress=stress)
+    assert (v.status, v.exit_code) == ("INCOMPLETE", 3)
+    (links,) = [c for c in v.checks if c.family == "stress" and c.name == "robot links"]
+    assert links.outcome == "not checked"
+    how = "the kinematic loop" if plant else "plant not recorded"
+    assert links.message == (
+        f"Stress test ({how}, 2 samples): the contacts of the robot links (their collision "
+        "geometry) were not checked: the kinematic loop without PyBullet compares only the "
+        "control-point spheres with the body-region spheres, so a link outside those spheres "
+        "could touch the person unseen; re-run `isocert stress CELL --pybullet` into the "
+        "results folder to check them."
+    )
+    assert links.message in v.reasons
+    stress_family = [f for f in family_results(v) if f.family == "stress"]
+    assert [f.status for f in stress_family] == ["INCOMPLETE"]
+    # The point-model checks were still made and passed: the rest of the family is judged.
+    assert {c.outcome for c in v.checks if c.family == "stress" and c is not links} == {"pass"}
+
+
+def test_a_kinematic_stress_test_over_e_max_still_fails() -> None:
+    v = decide(_results(), _analysis(), stress=_stress(_stress_run(energy=0.1), plant="kinematic"))
+    assert v.status == "FAIL"
+
+
+def test_a_run_without_geometric_contact_counts_is_incomplete_not_pass() -> None:
+    """A zcbf run in the kinematic loop (``geometric_contacts`` null) did not check the robot
+    links: INCOMPLETE (the old code passed it); a baseline's is reported, not deciding."""
+    zcbf, nominal = _run(), _run("nominal", "nominal", [_event(0.5)])
+    for r in (zcbf, nominal):
+        r["regions"][0]["geometric_contacts"] = None
+    v = decide(_results([nominal, zcbf]), _analysis())
+    assert (v.status, v.exit_code) == ("INCOMPLETE", 3)
+    by_name = {c.name: c for c in v.checks if c.name.endswith("/robot links")}
+    assert sorted(by_name) == ["nominal/robot links", "zcbf_gamma15/robot links"]
+    assert by_name["zcbf_gamma15/robot links"].outcome == "not checked"
+    assert by_name["nominal/robot links"].outcome == "baseline"
+    assert by_name["zcbf_gamma15/robot links"].message.startswith(
+        "zcbf_gamma15: the contacts of the robot links (their collision geometry) were not checked"
+    )
+    assert "(arm); run the cell in PyBullet (`isocert simulate CELL`" in (
+        by_name["zcbf_gamma15/robot links"].message
+    )
+    # Without it the same results pass, and no such check is listed (nothing to add).
+    ok = decide(_results(), _analysis())
+    assert ok.status == "PASS"
+    assert not [c for c in ok.checks if c.name.endswith("/robot links")]
+    # What the point model alone decides (isocert sensitivity ranks by it).
+    assert verdict_of(point_model_checks(run_checks(_results([zcbf])))).status == "PASS"
 
 
 @pytest.mark.parametrize(

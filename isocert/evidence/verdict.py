@@ -536,6 +536,46 @@ def _exposure_check(run: Mapping[str, Any], decisive: bool) -> Check:
     return _check("exposure", name, False, msg, numbers, decisive=decisive, checked=False)
 
 
+#: Name (after ``<run>/``) of the check that the robot links' own geometry was checked.
+LINKS_CHECK = "robot links"
+#: What a run in the kinematic loop (no PyBullet) leaves unchecked, and how to check it.
+LINKS_NOT_CHECKED = (
+    "the contacts of the robot links (their collision geometry) were not checked: the "
+    "kinematic loop without PyBullet compares only the control-point spheres with the "
+    "body-region spheres, so a link outside those spheres could touch the person unseen"
+)
+
+
+def _links_check(run: Mapping[str, Any], decisive: bool) -> list[Check]:
+    """A run whose regions carry no geometric contact count (``geometric_contacts`` null:
+    the kinematic loop, or an older file without the key) did not check the robot links:
+    a missing check (INCOMPLETE), never a pass. Nothing when the geometry was checked (its
+    contacts are already in the contact energy checks)."""
+    regions = run["regions"]
+    unseen = [str(g["id"]) for g in regions if g.get("geometric_contacts") is None]
+    if not unseen:
+        return []
+    name = str(run["name"])
+    msg = (
+        f"{name}: {LINKS_NOT_CHECKED} ({', '.join(unseen)}); run the cell in PyBullet "
+        "(`isocert simulate CELL`, or `isocert stress CELL --pybullet` for the stress test)."
+    )
+    numbers = {"regions_without_geometry": len(unseen), "regions": len(regions)}
+    return [
+        _check(
+            "contact energy", f"{name}/{LINKS_CHECK}", False, msg, numbers,
+            decisive=decisive, checked=False,
+        )
+    ]  # fmt: skip
+
+
+def point_model_checks(checks: Iterable[Check]) -> list[Check]:
+    """``checks`` without the "robot links not checked" ones: what the point-sphere model
+    alone decides (``isocert sensitivity`` ranks sensing settings by it; its own status
+    stays INCOMPLETE because the links were not checked)."""
+    return [c for c in checks if c.name.rsplit("/", 1)[-1] != LINKS_CHECK]
+
+
 def human_checks(results: Mapping[str, Any]) -> list[Check]:
     """The human motion the verdict rests on is plausible and tracked where it matters:
     no region faster than a person can move, no tracking-gap placeholder while a zcbf run's
@@ -609,6 +649,7 @@ def run_checks(results: Mapping[str, Any] | None) -> list[Check]:
         out.append(_task_check(r, zcbf))
         out.append(_exposure_check(r, zcbf))
         out += _run_checks(r, decisive=zcbf, unfiltered=zcbf and unfiltered)
+        out += _links_check(r, zcbf)
     out += human_checks(results)
     return out
 
@@ -733,7 +774,7 @@ def stress_checks(stress: Mapping[str, Any] | None, *, strict: bool = False) -> 
         return [_not_run("stress", "stress.json", STRESS_COMMAND, strict=strict)]
     inside = [o for o in stress["samples"] if o.get("inside_bound", True)]
     beyond = [o for o in stress["samples"] if not o.get("inside_bound", True)]
-    out = _stress_group(dict(stress) | {"samples": inside})
+    out = _stress_group(dict(stress) | {"samples": inside}) + _stress_links(stress)
     if beyond:
         group = _stress_group(dict(stress) | {"samples": beyond})
         peak = max(float(o.get("person_peak_speed_m_s", 0.0)) for o in beyond)
@@ -749,6 +790,21 @@ def stress_checks(stress: Mapping[str, Any] | None, *, strict: bool = False) -> 
                 )
             )  # fmt: skip
     return out
+
+
+def _stress_links(stress: Mapping[str, Any]) -> list[Check]:
+    """The stress runs in the kinematic loop (``settings.plant`` other than ``pybullet``,
+    the default of ``isocert stress``) checked no robot link geometry: INCOMPLETE."""
+    plant = (stress.get("settings") or {}).get("plant")
+    if plant == "pybullet":
+        return []
+    n = len(stress["samples"])
+    how = "the kinematic loop" if plant == "kinematic" else f"plant {plant or 'not recorded'}"
+    msg = (
+        f"Stress test ({how}, {_plural(n, 'sample')}): {LINKS_NOT_CHECKED}; re-run "
+        "`isocert stress CELL --pybullet` into the results folder to check them."
+    )
+    return [_check("stress", LINKS_CHECK, False, msg, {"samples": n}, checked=False)]
 
 
 def _stress_group(stress: Mapping[str, Any]) -> list[Check]:

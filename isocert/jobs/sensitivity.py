@@ -106,9 +106,18 @@ class SensitivityResult:
         statuses = {r.status for r in self.runs}
         if "FAIL" in statuses:
             return "FAIL"
-        if not self.runs or "INCOMPLETE" in statuses:
-            return "INCOMPLETE"
-        return "PASS"
+        # Never PASS: the kinematic loop checks no robot link geometry (LINKS_NOT_CHECKED).
+        return "INCOMPLETE"
+
+    @property
+    def not_checked(self) -> str:
+        """What this sweep did not check (why its status is at best INCOMPLETE)."""
+        from isocert.evidence.verdict import LINKS_NOT_CHECKED
+
+        return (
+            f"Every run's status is of the point-model checks; {LINKS_NOT_CHECKED}. "
+            "`isocert simulate CELL` (PyBullet) checks them at the cell's own sensing."
+        )
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -116,6 +125,7 @@ class SensitivityResult:
             "seed": self.seed,
             "plant": "kinematic (point-model contacts)",
             "status": self.status,
+            "not_checked": self.not_checked,
             "gammas": list(self.gammas),
             "passing_frontier": [p.to_json() for p in self.passing_frontier()],
             "runs": [r.to_json() for r in self.runs],
@@ -148,7 +158,7 @@ _CELLS: dict[str, Cell] = {}
 
 def _job(args: tuple[str, SensingPoint, tuple[float, ...] | None, int]) -> list[SensingRun]:
     """Worker: the zcbf runs of ``cell_path`` at one sensing point."""
-    from isocert.evidence.verdict import run_checks, verdict_of
+    from isocert.evidence.verdict import point_model_checks, run_checks, verdict_of
     from isocert.jobs.simulate import simulate_cell
     from isocert.sim.loop import KinematicPlant
     from isocert.sim.runtime import tune_malloc
@@ -176,7 +186,8 @@ def _job(args: tuple[str, SensingPoint, tuple[float, ...] | None, int]) -> list[
     out = []
     for run, data_run in zip(result.runs, results["runs"], strict=True):
         one = dict(results) | {"runs": [data_run]}
-        verdict = verdict_of(run_checks(one))
+        # Ranked by the point-model checks; the links are never checked here (see status).
+        verdict = verdict_of(point_model_checks(run_checks(one)))
         ratios = [g["energy_ratio"] for g in data_run["regions"] if g["contacts"]]
         worst = None if any(x is None for x in ratios) else max(ratios, default=0.0)
         out.append(
