@@ -20,6 +20,7 @@ from isocert.safety.safeset import (
     make_safe_set,
     safe_set_area,
     safe_set_margin,
+    safe_set_state,
 )
 
 V_PFL, V_MAX, A_MAX = 0.2324, 1.5, 30.0  # paper Table I region, UR5-like bounds
@@ -345,3 +346,57 @@ def test_non_finite_inputs_are_named() -> None:
     with pytest.raises(ModelError) as err:
         safe_set_margin(0.1, np.inf, p)
     assert str(err.value) == "safe set: v contains non-finite values (NaN or inf)"
+
+
+def test_safe_set_state_is_the_scalar_edge_test_state_by_state() -> None:
+    """``safe_set_state`` (the one "inside S" of filter, checks and figures) against a
+    scalar re-derivation from the printed curves, each state with its own set (both
+    braking curves, both kinds, a clipped a_max, penetration, the d_max edge)."""
+    rng = np.random.default_rng(20261216)
+    sets, ds, vs = [], [], []
+    for k in range(400):
+        braking = "paper" if k % 2 else "kinematic"
+        v_pfl = float(rng.uniform(0.0, 0.6))
+        p = make_safe_set(
+            v_pfl,
+            float(rng.uniform(0.0, 2.0)),
+            float(rng.uniform(-1.0, 8.0)),  # <= 0: clipped to the floor
+            braking=braking,
+            v_star=0.0 if braking == "paper" else float(rng.uniform(0.0, v_pfl)),
+            kind="extended" if k % 3 == 0 else "paper",
+            v_h_max=1.6,
+        )
+        sets.append(p)
+        ds.append(float(rng.uniform(-0.05, 1.2 * p.d_max)) if k % 7 else p.d_max)
+        vs.append(float(rng.uniform(-3.0, 3.0)))
+    state = safe_set_state(np.array(ds), np.array(vs), sets)
+    for i, (p, d, v) in enumerate(zip(sets, ds, vs, strict=True)):
+        x = max(d, 0.0)
+        c = (
+            p.v_star + math.sqrt(2 * p.a_max * x)
+            if p.braking == "paper"
+            else math.sqrt(p.v_star**2 + 2 * p.a_max * x)
+        )
+        cap = p.v_max + (p.v_h_max if p.kind == "extended" else 0.0)
+        bound = max(p.v_pfl, min(cap, c))
+        assert state.bound_m_s[i] == pytest.approx(bound, rel=1e-12, abs=1e-15)
+        assert state.bound_m_s[i] == braking_bound(np.array([x]), p)[0]  # same arithmetic
+        assert bool(state.active[i]) == (d <= p.d_max)
+        assert bool(state.inside[i]) == (d <= p.d_max and v >= -bound)
+        assert bool(state.outside[i]) == (d <= p.d_max and v < -bound)
+        assert state.margin_m_s[i] == v + state.bound_m_s[i]
+        if d >= 0.0 and v <= p.v_up:  # away from the artificial edge v_up: in_safe_set agrees
+            assert bool(state.inside[i]) == bool(in_safe_set(d, v, p))
+    # Every outcome occurs (else the comparison above proves little).
+    assert state.inside.any() and state.outside.any() and (~state.active).any()
+    assert (np.array(ds) == [p.d_max for p in sets]).sum() > 10  # the d_max edge: active
+
+
+def test_safe_set_state_refuses_non_finite_and_mismatched_states() -> None:
+    p = make_safe_set(0.2, 1.0, 2.0)
+    with pytest.raises(ModelError, match="d contains non-finite"):
+        safe_set_state([math.nan], [0.0], [p])  # a NaN distance is never "not active"
+    with pytest.raises(ModelError, match="v contains non-finite"):
+        safe_set_state([0.1], [math.inf], [p])
+    with pytest.raises(ModelError, match=r"must both be \(2,\)"):
+        safe_set_state([0.1], [0.0], [p, p])

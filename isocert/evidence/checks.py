@@ -25,7 +25,7 @@ from scipy.spatial import cKDTree
 from isocert.errors import ModelError
 from isocert.human import HumanSamples
 from isocert.safety.filter import SafetyFilter
-from isocert.safety.safeset import braking_bound
+from isocert.safety.safeset import safe_set_state
 from isocert.sim.loop import GEOM_SERIES_PREFIX, LINK_NORMAL_PREFIX, LINK_SERIES_PREFIX, RunLog
 
 FloatArray = NDArray[np.float64]
@@ -199,16 +199,14 @@ def safe_set_violations(
     outside = np.zeros((T, P), dtype=bool)
     margin = np.full((T, P), np.inf)
     active = np.zeros((T, P), dtype=bool)
-    for p in range(P):
-        for k in range(T):
-            params = safety.safe_set(p, float(log.v_max[k, p]), float(log.a_max[k, p]))
-            d, v = float(log.d[k, p]), float(log.v_rel[k, p])
-            if d > params.d_max:
-                continue
-            active[k, p] = True
-            bound = float(braking_bound(np.array([max(d, 0.0)]), params)[0])
-            margin[k, p] = v + bound
-            outside[k, p] = v < -bound
+    for k in range(T):
+        sets = [
+            safety.safe_set(p, float(log.v_max[k, p]), float(log.a_max[k, p])) for p in range(P)
+        ]
+        state = safe_set_state(log.d[k], log.v_rel[k], sets)
+        active[k] = state.active
+        outside[k] = state.outside
+        margin[k] = np.where(state.active, state.margin_m_s, np.inf)
     return outside, margin, active
 
 

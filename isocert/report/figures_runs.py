@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from isocert.safety.safeset import braking_bound, make_safe_set
+from isocert.safety.safeset import braking_bound, make_safe_set, safe_set_state
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -154,11 +154,8 @@ def phase_states(pair: PairSeries, safety: Mapping[str, Any]) -> PhaseStates:
     v_up, d_max). A step counts when d <= d_max of the safe set built from that step's
     v_max and a_max; for d <= 0 the edge condition is v_rel >= -v_PFL (B(0)).
     """
-    T = len(pair.d)
-    bound = np.zeros(T)
-    d_max = np.zeros(T)
-    for k in range(T):
-        p = make_safe_set(
+    sets = [
+        make_safe_set(
             float(pair.v_pfl[k]),
             float(pair.v_max[k]),
             float(pair.a_max[k]),
@@ -169,10 +166,12 @@ def phase_states(pair: PairSeries, safety: Mapping[str, Any]) -> PhaseStates:
             v_up=safety["v_up"],
             d_max=safety["d_max"],
         )
-        d_max[k] = p.d_max
-        bound[k] = float(braking_bound(np.array([max(float(pair.d[k]), 0.0)]), p)[0])
-    steps = np.flatnonzero(pair.d <= d_max)
-    inside = pair.v_rel[steps] >= -bound[steps]
+        for k in range(len(pair.d))
+    ]
+    state = safe_set_state(pair.d, pair.v_rel, sets)
+    bound = state.bound_m_s
+    steps = np.flatnonzero(state.active)
+    inside = state.inside[steps]
     inside.setflags(write=False)
     steps.setflags(write=False)
     if steps.size:

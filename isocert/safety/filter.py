@@ -35,7 +35,7 @@ from isocert.errors import ModelError
 from isocert.model.robot import PointKinematics
 from isocert.safety.covering import Covering, CoveringCache
 from isocert.safety.qp import INACTIVE, QpBackend, QpProblem, QpSolution
-from isocert.safety.safeset import Braking, Kind, SafeSetParams, make_safe_set
+from isocert.safety.safeset import Braking, Kind, SafeSetParams, make_safe_set, safe_set_state
 from isocert.safety.zcbf import (
     PairGeometry,
     barrier_terms,
@@ -273,7 +273,7 @@ class SafetyFilter:
         terms = barrier_terms(geo.d, geo.v, D, V, A, B)
         rows = cbf_rows(geo, terms, uJ, u_drift, u_a_h, s.gamma)
 
-        active = geo.d <= d_max
+        active = safe_set_state(geo.d, geo.v, sets).active  # the one "inside S" test
         # Separating faster than the artificial edge v_up: outside the region S describes but
         # not unsafe, so no row (the covering's overhang there would only hold the robot back).
         v_up = np.array([params.v_up for params in sets])

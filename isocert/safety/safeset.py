@@ -29,6 +29,7 @@ Degenerate inputs, handled on purpose (docs/method.md section 3):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -284,6 +285,66 @@ def in_safe_set(d: ArrayLike, v: ArrayLike, p: SafeSetParams) -> NDArray[np.bool
     inside = (dz >= 0.0) & (dz <= p.d_max) & (vz <= p.v_up) & (vz >= -braking_bound(dz, p))
     out: NDArray[np.bool_] = ok & inside
     return out
+
+
+@dataclass(frozen=True)
+class SafeSetState:
+    """Where N states (d [m], v_rel [m/s]) lie, each against its own safe set. Arrays (N,).
+
+    Attributes:
+        active: d <= d_max of the state's set (the pair is near enough to be judged).
+        bound_m_s: B(max(d, 0)) [m/s] of the state's set (B(0) = v_PFL in penetration).
+        margin_m_s: v_rel + B(max(d, 0)) [m/s]: >= 0 on or above the braking edge.
+        inside: active and v_rel >= -B(max(d, 0)): inside S by its real edges (d = 0 counts
+            with B(0); v above the artificial edge v_up is separating, not unsafe).
+    """
+
+    active: NDArray[np.bool_]
+    bound_m_s: NDArray[np.float64]
+    margin_m_s: NDArray[np.float64]
+    inside: NDArray[np.bool_]
+
+    @property
+    def outside(self) -> NDArray[np.bool_]:
+        """Active and below the braking edge: v_rel < -B(max(d, 0)) (N,)."""
+        out: NDArray[np.bool_] = self.active & ~self.inside
+        return out
+
+
+def safe_set_state(
+    d_m: ArrayLike, v_rel_m_s: ArrayLike, sets: Sequence[SafeSetParams]
+) -> SafeSetState:
+    """ "Inside S" of N states, the i-th against ``sets[i]`` (its step's v_max, a_max): THE
+    test the filter (which pairs are active), the run checks (steps outside S) and the
+    report's phase portraits share. Same arithmetic as ``braking_bound`` element by element.
+
+    Args:
+        d_m: surface distances (N,) [m].
+        v_rel_m_s: relative velocities along u_s (N,) [m/s], negative approaching.
+        sets: N safe sets.
+
+    Raises:
+        ModelError: a non-finite d or v_rel (fail closed: such a state is never inactive),
+            or shapes that do not agree with ``len(sets)``.
+    """
+    d = np.atleast_1d(_finite(d_m, "d"))
+    v = np.atleast_1d(_finite(v_rel_m_s, "v"))
+    if d.shape != (len(sets),) or v.shape != d.shape:
+        raise ModelError(
+            f"safe set state: d {d.shape} and v_rel {v.shape} must both be ({len(sets)},), "
+            "one state per safe set"
+        )
+    v_pfl = np.array([p.v_pfl for p in sets], dtype=np.float64)
+    cap = np.array([p.v_cap for p in sets], dtype=np.float64)
+    vs = np.array([p.v_star for p in sets], dtype=np.float64)
+    a = np.array([p.a_max for p in sets], dtype=np.float64)
+    paper = np.array([p.braking == "paper" for p in sets], dtype=bool)
+    d_max = np.array([p.d_max for p in sets], dtype=np.float64)
+    dd = np.maximum(d, 0.0)
+    c = np.where(paper, vs + np.sqrt(2.0 * a * dd), np.sqrt(vs * vs + 2.0 * a * dd))
+    bound = np.maximum(v_pfl, np.minimum(cap, c))
+    active = d <= d_max
+    return SafeSetState(active, bound, v + bound, active & (v >= -bound))
 
 
 def safe_set_margin(d: ArrayLike, v: ArrayLike, p: SafeSetParams) -> NDArray[np.float64]:
