@@ -52,7 +52,7 @@ def _variant(tmp: Path, source: Path, edit: Any) -> Path:
 def test_registry_names_agree_with_the_schema_the_verdict_and_the_results_schema() -> None:
     assert list(METHODS) == list(typing.get_args(MethodName))
     assert VERDICT_BASELINES == BASELINES == tuple(m for m in METHODS if m != "zcbf")
-    schema = (REPO / "isocert" / "report" / "results.schema.json").read_text()
+    schema = (REPO / "isocert" / "results" / "results.schema.json").read_text()
     assert schema.count('"enum": ["' + '", "'.join(METHODS) + '"]') == 2
     assert [m for m in METHODS if takes_gamma(m)] == ["zcbf"]
 

@@ -23,7 +23,14 @@ import pytest
 from pypdf import PdfReader
 
 from isocert.errors import IsocertError
-from isocert.evidence.verdict import FAMILIES, OPTIONAL_FAMILIES, Verdict, decide, verdict_of
+from isocert.evidence.verdict import (
+    FAMILIES,
+    OPTIONAL_FAMILIES,
+    Verdict,
+    decide,
+    family_results,
+    verdict_of,
+)
 from isocert.report import render
 from isocert.report.figures_runs import PairSeries, figure_paths_3d, phase_states, series_from_table
 from isocert.report.junit import junit_xml, write_junit
@@ -414,6 +421,7 @@ def _run(
                 "max_contact_speed_m_s": 0.1,
                 "v_pfl_m_s": 0.2324,
                 "contacts": len(events),
+                "geometric_contacts": 0,  # the robot links were checked (PyBullet)
             }
         ],
         "invariance": {
@@ -691,12 +699,19 @@ def test_closed_loop_certificate_decides_the_verdict_with_its_numbers(
         (zcbf,) = [c for c in mine if c.name == f"{r['pair']}/gamma{float(r['gamma']):g}"]
         assert phrase in zcbf.message and not zcbf.decisive and zcbf.outcome == "baseline"
     assert not any(c.outcome == "fail" for c in mine)
-    # Page 1 (the verdict's reasons) says for which person the certificate holds.
-    assert v.status == "PASS"
+    # The stress test of the fixture ran in the kinematic loop (the default), which checks no
+    # robot link geometry: that, and only that, keeps the verdict from PASS (issue 17).
+    assert v.status == "INCOMPLETE"
+    missing = [c for c in v.checks if c.decisive and not c.checked]
+    assert [(c.family, c.name) for c in missing] == [("stress", "robot links")]
+    assert missing[0].message in v.reasons
+    # Page 1 (the certificate family's line) says for which person the certificate holds.
     region = cert["closed_loop"]["regions"][0]
     env = region["certified_human_speed_m_s"]
     at_least = "at least " if region["certified_at_search_top"] else ""
-    assert f"certified for human approach speeds up to {at_least}{env:.2f} m/s" in _reasons(v)
+    assert f"certified for human approach speeds up to {at_least}{env:.2f} m/s" in loop.message
+    (family,) = [f for f in family_results(v) if f.family == "certificate"]
+    assert family.status == "PASS"
 
 
 def test_stress_section_has_the_histogram_the_distribution_and_the_worst_cases(
@@ -827,7 +842,12 @@ def _stress(
     samples = [
         {"index": i, "kind": "random_reaching", "runs": [run(e)]} for i, e in enumerate(energies)
     ]
-    return {"cell": "c", "samples": samples, "worst": [{"index": 1, "file": "worst/1.yaml"}]}
+    return {
+        "cell": "c",
+        "settings": {"plant": "pybullet"},  # the robot links were checked
+        "samples": samples,
+        "worst": [{"index": 1, "file": "worst/1.yaml"}],
+    }
 
 
 def test_a_clean_certificate_and_stress_test_pass_and_are_cited() -> None:
