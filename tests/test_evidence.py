@@ -255,6 +255,7 @@ def test_flagged_override_reaches_page1_and_junit(tmp_path: Path) -> None:
     from isocert.evidence.verdict import override_checks, verdict_of
     from isocert.report.junit import junit_xml
     from isocert.report.render import FolderData, render_html
+    from isocert.results.analysis import Analysis
 
     limits = [_loose_limits()]
     v = verdict_of(override_checks(limits))
@@ -279,13 +280,13 @@ def test_flagged_override_reaches_page1_and_junit(tmp_path: Path) -> None:
         "limits": limits,
         "pairs": [],
     }  # fmt: skip
-    data = FolderData(tmp_path, None, analysis)
+    data = FolderData(tmp_path, None, Analysis.from_json(analysis))
     html = render_html(data, decide(None, analysis), "t")
     _, box = rows_of(html, "overrides")
     assert "arm: F_max = 1000 N, above the ISO/TS 15066 value 320 N" in box
     assert "No justification given in the cell" in box
     why = dict(analysis, limits=[_loose_limits("risk assessment RA-3")])
-    html = render_html(FolderData(tmp_path, None, why), decide(None, why), "t")
+    html = render_html(FolderData(tmp_path, None, Analysis.from_json(why)), decide(None, why), "t")
     _, box = rows_of(html, "overrides")
     assert "Justification given in the cell: “risk assessment RA-3”" in box
 

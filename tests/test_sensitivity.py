@@ -79,4 +79,5 @@ def test_command_writes_the_sweep_and_exits_by_its_status(tmp_path: Path) -> Non
     section = _sensitivity(out)
     assert section["run"] and section["figure"].startswith("data:image/png;base64,")
     assert section["sentence"].startswith(("Hardest sensing", "No sensing setting"))
+    assert section["sentence"].endswith(written["not_checked"])  # the links were not checked
     assert _sensitivity(tmp_path) == {"run": False}

@@ -188,20 +188,45 @@ def _speed(region: str, peak: float, above_s: float, *, implausible: bool) -> di
     }
 
 
-def _analysis(outside_points: int = 0, pairs: tuple[str, ...] = ("tool0:arm",)) -> dict[str, Any]:
+#: A pair's safe set at the initial configuration, as analysis.json records it.
+REFERENCE = {
+    "v_pfl": 0.2324, "v_max": 1.36, "v_cap": 1.36, "a_max": 30.2, "a_max_clipped": False,
+    "v_star": 0.0, "v_up": 1.36, "d_max": 0.0459, "braking": "paper", "set": "paper",
+    "units": "m, m/s, m/s^2 (SI)",
+}  # fmt: skip
+
+
+def _analysis_file(pairs: list[dict[str, Any]], limits: list[dict[str, Any]]) -> dict[str, Any]:
+    """A whole analysis.json (``isocert.results.analysis.Analysis`` reads every key)."""
     return {
-        "pairs": [
-            {
-                "pair": p,
-                "covering": {
-                    "ellipses": [{}] * 100,
-                    "coverage": 0.9998,
-                    "outside_points": outside_points,
-                },
-            }
-            for p in pairs
-        ],
+        "isocert_version": "0.1.0",
+        "cell": {"name": "c", "path": "c.yaml"},
+        "robot": {
+            "urdf": "r.urdf", "joints": ["j1"], "moving_mass_kg": 17.0, "robot_mass_kg": 10.0,
+            "robot_mass_source": "cell file (robot.effective_mass)",
+        },
+        "limits": limits,
+        "pairs": pairs,
+        "nominal_trajectory": None,
+    }  # fmt: skip
+
+
+def _pair(name: str, outside_points: int) -> dict[str, Any]:
+    return {
+        "pair": name,
+        "direction_source": "human.motion at t = 0",
+        "configuration_effective_mass_kg": 0.26,
+        "covering": {
+            "reference": dict(REFERENCE),
+            "ellipses": [{}] * 100,
+            "coverage": 0.9998,
+            "outside_points": outside_points,
+        },
     }
+
+
+def _analysis(outside_points: int = 0, pairs: tuple[str, ...] = ("tool0:arm",)) -> dict[str, Any]:
+    return _analysis_file([_pair(p, outside_points) for p in pairs], [])
 
 
 def _failed(v: Verdict) -> list[Check]:
@@ -716,7 +741,7 @@ def test_decisions_left_by_mutation_testing() -> None:
     v = decide(_results(), _analysis(), certificate=cert)
     assert [c.name for c in _failed(v)] == ["tool0:arm/gamma15"]
     # an analysis without pairs checked nothing
-    v = decide(_results(), {"pairs": []})
+    v = decide(_results(), _analysis_file([], []))
     (check,) = _not_checked(v)
     assert (check.family, check.name, check.message) == (
         "covering",

@@ -199,14 +199,14 @@ def safe_set_violations(
     outside = np.zeros((T, P), dtype=bool)
     margin = np.full((T, P), np.inf)
     active = np.zeros((T, P), dtype=bool)
-    for k in range(T):
+    for p in range(P):  # one call per pair over every step: its sets differ step by step
         sets = [
-            safety.safe_set(p, float(log.v_max[k, p]), float(log.a_max[k, p])) for p in range(P)
+            safety.safe_set(p, float(log.v_max[k, p]), float(log.a_max[k, p])) for k in range(T)
         ]
-        state = safe_set_state(log.d[k], log.v_rel[k], sets)
-        active[k] = state.active
-        outside[k] = state.outside
-        margin[k] = np.where(state.active, state.margin_m_s, np.inf)
+        state = safe_set_state(log.d[:, p], log.v_rel[:, p], sets)
+        active[:, p] = state.active
+        outside[:, p] = state.outside
+        margin[:, p] = np.where(state.active, state.margin_m_s, np.inf)
     return outside, margin, active
 
 

@@ -72,6 +72,7 @@ from isocert.evidence.verdict_runs import (
     point_model_checks,
     run_checks,
 )
+from isocert.results.analysis import Analysis
 
 # The public names of the verdict (``from isocert.evidence.verdict import X`` keeps working
 # for every name the CLI, the jobs, the report and the tests use).
@@ -122,7 +123,7 @@ __all__ = [
 
 def decide(
     results: Mapping[str, Any] | None,
-    analysis: Mapping[str, Any] | None = None,
+    analysis: Analysis | Mapping[str, Any] | None = None,
     *,
     certificate: Mapping[str, Any] | None = None,
     stress: Mapping[str, Any] | None = None,
@@ -133,8 +134,11 @@ def decide(
 
     ``strict`` (CI): a certificate or stress test that was not run makes the verdict
     INCOMPLETE instead of being listed as not run, and a limit more permissive than the
-    standard without a justification fails."""
-    limits = (results or {}).get("limits") or (analysis or {}).get("limits")
+    standard without a justification fails. ``analysis`` may be the typed ``Analysis`` or
+    its JSON (read with ``Analysis.from_json``: a missing key is a ReportError)."""
+    if analysis is not None and not isinstance(analysis, Analysis):
+        analysis = Analysis.from_json(analysis)
+    limits = (results or {}).get("limits") or (analysis.limits if analysis is not None else None)
     checks = limit_checks(limits) + override_checks(limits, strict=strict)
     checks += covering_checks(analysis) + run_checks(results)
     checks += certificate_checks(certificate, strict=strict)

@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from isocert.evidence.verdict_base import Check, Number, _check, _g, _missing, _plural
+from isocert.results.analysis import Analysis
 
 #: Relative tolerance of the recomputed eqs. 1, 3, 5 (the JSON carries full float precision).
 LIMITS_RTOL = 1e-9
@@ -146,7 +147,7 @@ def override_checks(
 # Coverings (analysis.json)
 
 
-def covering_checks(analysis: Mapping[str, Any] | None) -> list[Check]:
+def covering_checks(analysis: Analysis | None) -> list[Check]:
     """Every pair's covering must have no boundary sample outside S (inner approximation)."""
     if analysis is None:
         return [
@@ -157,21 +158,20 @@ def covering_checks(analysis: Mapping[str, Any] | None) -> list[Check]:
                 "(run `isocert analyze` or `isocert simulate`, which writes it).",
             )
         ]
-    pairs = analysis.get("pairs") or []
-    if not pairs:
+    if not analysis.pairs:
         return [_missing("covering", "coverings", "analysis.json lists no pairs to check.")]
     out = []
-    for p in pairs:
-        cov = p["covering"]
-        n_out, frac = int(cov["outside_points"]), float(cov["coverage"])
-        n = len(cov["ellipses"])
+    for p in analysis.pairs:
+        cov = p.covering
+        n_out, frac = cov.outside_points, cov.coverage
+        n = len(cov.ellipses)
         ok = n_out == 0
         verb = "no boundary sample" if ok else f"{n_out} boundary samples"
         msg = (
-            f"{p['pair']}: covering of {n} ellipses at the initial configuration has {verb} "
+            f"{p.pair}: covering of {n} ellipses at the initial configuration has {verb} "
             f"outside S (coverage {100 * frac:.2f} % of S)"
             + ("." if ok else "; an ellipse leaves S, so h > 0 does not imply safety.")
         )
         numbers = {"outside_points": n_out, "coverage": frac, "ellipses": n}
-        out.append(_check("covering", str(p["pair"]), ok, msg, numbers))
+        out.append(_check("covering", p.pair, ok, msg, numbers))
     return out

@@ -287,9 +287,12 @@ def write_analysis(result: AnalysisResult, out: Path) -> list[Path]:
     with its control-point spheres (``robot_spheres.png``)."""
     from isocert.report.figures_safeset import figure_barrier, figure_covering, figure_safe_set
     from isocert.report.figures_spheres import figure_spheres
+    from isocert.results.analysis import Analysis
 
     out.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n"
+    # Through the class the readers load it as: no key they need can be missing.
+    typed = Analysis.from_json(result.to_json())
+    text = json.dumps(typed.to_json(), indent=2, allow_nan=False) + "\n"
     written = [atomic_write(out / "analysis.json", text)]
     for i, pair in enumerate(result.pairs):
         # The first pair's figures sit beside analysis.json; the others in pairs/<pair>/.

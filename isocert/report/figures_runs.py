@@ -59,16 +59,17 @@ def _frozen(a: np.ndarray) -> FloatArray:
 
 @dataclass(frozen=True)
 class PairSeries:
-    """One pair's columns, each (T,): d [m], v_rel [m/s], h [-], v_pfl, v_max [m/s],
-    a_max [m/s^2], active (the controller's flag)."""
+    """One pair's columns, each (T,): d [m], v_rel [m/s], h [-], v_pfl_m_s, v_max_m_s [m/s]
+    (CSV columns ``<pair>.v_pfl``, ``.v_max``), a_max_m_s2 [m/s^2] (``.a_max``), active
+    (the controller's flag)."""
 
     name: str
     d: FloatArray
     v_rel: FloatArray
     h: FloatArray
-    v_pfl: FloatArray
-    v_max: FloatArray
-    a_max: FloatArray
+    v_pfl_m_s: FloatArray
+    v_max_m_s: FloatArray
+    a_max_m_s2: FloatArray
     active: BoolArray
 
 
@@ -156,9 +157,9 @@ def phase_states(pair: PairSeries, safety: Mapping[str, Any]) -> PhaseStates:
     """
     sets = [
         make_safe_set(
-            float(pair.v_pfl[k]),
-            float(pair.v_max[k]),
-            float(pair.a_max[k]),
+            float(pair.v_pfl_m_s[k]),
+            float(pair.v_max_m_s[k]),
+            float(pair.a_max_m_s2[k]),
             braking=safety["braking"],
             v_star=float(safety["v_star"]),
             kind=safety["set"],
@@ -175,7 +176,7 @@ def phase_states(pair: PairSeries, safety: Mapping[str, Any]) -> PhaseStates:
     inside.setflags(write=False)
     steps.setflags(write=False)
     if steps.size:
-        vm, am = pair.v_max[steps], pair.a_max[steps]
+        vm, am = pair.v_max_m_s[steps], pair.a_max_m_s2[steps]
         loose = (float(vm.max()), float(am.max()))
         tight = (float(vm.min()), float(am.min()))
     else:
@@ -335,8 +336,8 @@ def figure_distance_velocity(series: RunSeries, pair: PairSeries) -> Figure:
     top.axhline(0.0, color="k", lw=0.6)
     top.set_ylabel("d [m]", fontsize=8)
     bottom.plot(t, pair.v_rel, color=COLORS["v_rel"], lw=1.1, label="v_rel")
-    bottom.plot(t, -pair.v_pfl, color=COLORS["v_pfl"], ls=":", lw=1.3, label="-v_PFL")
-    bottom.plot(t, -pair.v_max, color=COLORS["v_max"], ls="--", lw=1.1, label="-v_max")
+    bottom.plot(t, -pair.v_pfl_m_s, color=COLORS["v_pfl"], ls=":", lw=1.3, label="-v_PFL")
+    bottom.plot(t, -pair.v_max_m_s, color=COLORS["v_max"], ls="--", lw=1.1, label="-v_max")
     bottom.axhline(0.0, color="k", lw=0.6)
     bottom.set_ylabel("velocity [m/s]", fontsize=8)
     bottom.set_xlabel("time t [s]", fontsize=8)
@@ -382,7 +383,7 @@ def figure_phase(
     whole active range, and a zoom on the band next to the person."""
     fig = _figure(3.3)
     whole, zoom = fig.subplots(1, 2, width_ratios=(1.5, 1.0))
-    v_pfl = float(np.max(pair.v_pfl)) if len(pair.v_pfl) else 0.0
+    v_pfl = float(np.max(pair.v_pfl_m_s)) if len(pair.v_pfl_m_s) else 0.0
     d_hi = max(float(states.d.max()) if states.d.size else 0.0, 1e-3) * 1.05
     d_lo = min(float(states.d.min()) if states.d.size else 0.0, 0.0)
     # Zoom: a few times the distance at which braking from v_PFL takes the whole gap.

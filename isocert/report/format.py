@@ -57,5 +57,4 @@ def figure_entry(fig: Any, caption: str) -> dict[str, str]:
 
 
 def cell_path(data: FolderData) -> str:
-    main = data.results if data.results is not None else data.analysis
-    return str((main or {})["cell"]["path"])
+    return data.cell_path

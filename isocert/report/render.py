@@ -107,13 +107,12 @@ def folder_verdict(folder: Path, *, strict: bool = False) -> Verdict:
 
 def report_context(data: FolderData, verdict: Verdict, rendered: str) -> dict[str, Any]:
     """Everything the template shows, as strings (figures as PNG data URIs)."""
-    name = (
-        data.results["cell"]["name"]
-        if data.results is not None
-        else (data.analysis or {})["cell"]["name"]
-    )
-    limits = (data.results or {}).get("limits") or (data.analysis or {}).get("limits") or []
-    cell = dict((data.results or data.analysis or {}).get("cell") or {})
+    name = data.cell_name
+    limits = data.limits
+    if data.results is not None:
+        cell = dict(data.results.get("cell") or {})
+    else:
+        cell = {"name": name, "path": data.cell_path}
     return {
         "title": f"isocert compliance report — {name}",
         "cell_name": name,
@@ -230,8 +229,7 @@ def render_report(folder: Path, *, pdf: bool = True, verdict: Verdict | None = N
     pdf_path = atomic_write(folder / "report.pdf", pdf_bytes) if pdf_bytes is not None else None
     if pdf_bytes is None:
         (folder / "report.pdf").unlink(missing_ok=True)  # never a PDF of another verdict
-    main = data.results if data.results is not None else data.analysis
-    cell = (main or {}).get("cell") or {}
+    cell = (data.results or {}).get("cell") or {}  # analysis.json records no cell hash
     props = {"report": "report.html"}
     if isinstance(cell, dict) and cell.get("sha256"):
         props["cell_sha256"] = str(cell["sha256"])

@@ -9,6 +9,7 @@ from typing import Any
 
 from isocert.report.format import Cell, file_uri, joint_list, num
 from isocert.results.folder import FolderData
+from isocert.results.io import ReportError
 
 SAFESET_FIGURES = (
     ("fig1_safe_set", "Safe operating region S with its bounds (paper Fig. 1)"),
@@ -67,17 +68,18 @@ def cell_rows(data: FolderData) -> list[tuple[str, str]]:
             ("Command line", str(r.get("command", "not recorded"))),
         ]
         return rows
-    an = a or {}
-    rob = an["robot"]
+    if a is None:
+        raise ReportError(f"{data.folder}: neither results.json nor analysis.json loaded")
+    rob = a.robot
     return [
-        ("Cell", f"{an['cell']['name']}"),
-        ("Cell file", f"{an['cell']['path']} (hash not recorded in analysis.json)"),
-        ("Robot URDF", f"{rob['urdf']} (hash not recorded in analysis.json)"),
-        ("Joints", f"{len(rob['joints'])}: {', '.join(rob['joints'])}"),
-        ("Moving mass M", num(rob["moving_mass_kg"], "kg")),
-        ("Robot mass m_r", f"{num(rob['robot_mass_kg'], 'kg')}, from {rob['robot_mass_source']}"),
-        ("Pairs", ", ".join(p["pair"] for p in an["pairs"])),
-        ("isocert version", str(an["isocert_version"])),
+        ("Cell", f"{a.cell_name}"),
+        ("Cell file", f"{a.cell_path} (hash not recorded in analysis.json)"),
+        ("Robot URDF", f"{rob.urdf} (hash not recorded in analysis.json)"),
+        ("Joints", f"{len(rob.joints)}: {', '.join(rob.joints)}"),
+        ("Moving mass M", num(rob.moving_mass_kg, "kg")),
+        ("Robot mass m_r", f"{num(rob.robot_mass_kg, 'kg')}, from {rob.robot_mass_source}"),
+        ("Pairs", ", ".join(p.pair for p in a.pairs)),
+        ("isocert version", str(a.isocert_version)),
         ("Results created", "not recorded (an `isocert analyze` folder: no results.json)"),
         ("Command line", "not recorded"),
     ]
@@ -143,7 +145,7 @@ LIMIT_FIELDS = (
 
 
 def limit_rows(data: FolderData) -> list[dict[str, Any]]:
-    limits = (data.results or {}).get("limits") or (data.analysis or {}).get("limits") or []
+    limits = data.limits
     out = []
     for lim in limits:
         src = lim.get("sources", {})
@@ -188,9 +190,9 @@ def covering_rows(data: FolderData) -> list[dict[str, Any]]:
     if data.analysis is None:
         return []
     out = []
-    for i, p in enumerate(data.analysis["pairs"]):
-        cov, ref = p["covering"], p["covering"]["reference"]
-        where = pair_folder(data.folder, i, p["pair"])
+    for i, p in enumerate(data.analysis.pairs):
+        cov, ref = p.covering, p.covering.reference
+        where = pair_folder(data.folder, i, p.pair)
         figures = []
         for stem, caption in SAFESET_FIGURES:
             uri = file_uri(where / f"{stem}.png")
@@ -202,24 +204,24 @@ def covering_rows(data: FolderData) -> list[dict[str, Any]]:
                     "file": str((where / f"{stem}.png").relative_to(data.folder)),
                 }
             )
-        m_u = p.get("configuration_effective_mass_kg")
+        m_u = p.configuration_effective_mass_kg
         out.append(
             {
-                "pair": p["pair"],
+                "pair": p.pair,
                 "cells": [
-                    num(ref["v_pfl"], "m/s"),
-                    num(ref["v_max"], "m/s"),
-                    (num(ref["a_max"], "m/s²"), "(clipped)")
-                    if ref["a_max_clipped"]
-                    else num(ref["a_max"], "m/s²"),
-                    num(ref["d_max"], "m"),
-                    str(len(cov["ellipses"])),
-                    f"{100 * float(cov['coverage']):.2f} %",
-                    str(cov["outside_points"]),
+                    num(ref.v_pfl_m_s, "m/s"),
+                    num(ref.v_max_m_s, "m/s"),
+                    (num(ref.a_max_m_s2, "m/s²"), "(clipped)")
+                    if ref.a_max_clipped
+                    else num(ref.a_max_m_s2, "m/s²"),
+                    num(ref.d_max_m, "m"),
+                    str(len(cov.ellipses)),
+                    f"{100 * cov.coverage:.2f} %",
+                    str(cov.outside_points),
                     num(m_u, "kg") if m_u is not None else "singular",
                 ],
-                "direction": p["direction_source"],
-                "braking": f"{ref['braking']}, set {ref['set']}",
+                "direction": p.direction_source,
+                "braking": f"{ref.braking}, set {ref.set_kind}",
                 "figures": figures,
             }
         )
@@ -227,16 +229,16 @@ def covering_rows(data: FolderData) -> list[dict[str, Any]]:
 
 
 def nominal_walk(data: FolderData) -> list[list[Cell]]:
-    walk = (data.analysis or {}).get("nominal_trajectory")
-    if not walk:
+    walk = data.analysis.nominal_trajectory if data.analysis is not None else None
+    if walk is None:
         return []
     return [
         [
-            p["pair"],
-            (f"{num(p['v_max_m_s']['min'], 'm/s')} –", num(p["v_max_m_s"]["max"], "m/s")),
-            (f"{num(p['a_max_m_s2']['min'], 'm/s²')} –", num(p["a_max_m_s2"]["max"], "m/s²")),
-            num(p["min_distance_m"], "m"),
-            f"{100 * float(p['would_be_active_fraction']):.1f} %",
+            p.pair,
+            (f"{num(p.v_max_m_s.min, 'm/s')} –", num(p.v_max_m_s.max, "m/s")),
+            (f"{num(p.a_max_m_s2.min, 'm/s²')} –", num(p.a_max_m_s2.max, "m/s²")),
+            num(p.min_distance_m, "m"),
+            f"{100 * p.would_be_active_fraction:.1f} %",
         ]
-        for p in walk["pairs"]
+        for p in walk.pairs
     ]

@@ -17,7 +17,7 @@ def assumptions(data: FolderData) -> list[str]:
 
     r, a = data.results, data.analysis
     cell = (r or {}).get("cell")
-    robot = cell or (a or {}).get("robot", {})
+    robot = cell or (a.robot.to_json() if a is not None else {})
     M, m_l = robot.get("moving_mass_kg"), (cell or {}).get("payload_kg")
     out = []
     if M is not None and m_l is not None:
@@ -88,7 +88,7 @@ def assumptions(data: FolderData) -> list[str]:
         )
     else:
         motions = "any human motion other than the one simulated (no stress.json)"
-    limits = (r or {}).get("limits") or (a or {}).get("limits") or []
+    limits = data.limits
     no_area = [str(lim["id"]) for lim in limits if not lim.get("pressure")]
     pressure = (
         f"pressure limits of {', '.join(no_area)} (p_max of Table A.2: no control point "
@@ -140,4 +140,6 @@ def sensitivity_section(folder: Path) -> dict[str, Any]:
         sentence = f"Hardest sensing at which every γ passes: {listed}."
     else:
         sentence = "No sensing setting of the grid passes at every γ."
+    if data.get("not_checked"):  # what the sweep's kinematic loop did not check
+        sentence += f" {data['not_checked']}"
     return {"run": True, "sentence": sentence, "figure": figure}

@@ -193,7 +193,7 @@ def _one_run(
         if states.d.size == 0 and not (pair.d <= 0.0).any():
             quiet.append(pair.name)
             continue
-        v_pfl, d_min = num(float(pair.v_pfl.max()), "m/s"), num(float(pair.d.min()), "m")
+        v_pfl, d_min = num(float(pair.v_pfl_m_s.max()), "m/s"), num(float(pair.d.min()), "m")
         figs.append(
             figure_entry(
                 figure_distance_velocity(series, pair),

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from isocert.results.analysis import Analysis
 from isocert.results.io import ReportError, read_json, validate
 from isocert.results.schemas import (
     ANALYSIS_SCHEMA,
@@ -24,9 +25,40 @@ class FolderData:
 
     folder: Path
     results: Mapping[str, Any] | None
-    analysis: Mapping[str, Any] | None
+    analysis: Analysis | None
     certificate: Mapping[str, Any] | None = None
     stress: Mapping[str, Any] | None = None
+
+    @property
+    def main_file(self) -> str:
+        """The file the folder's cell is read from: results.json, else analysis.json."""
+        return "results.json" if self.results is not None else "analysis.json"
+
+    @property
+    def cell_name(self) -> str:
+        """The cell's name, from results.json, else analysis.json."""
+        if self.results is not None:
+            return str(self.results["cell"]["name"])
+        if self.analysis is None:
+            raise ReportError(f"{self.folder}: neither results.json nor analysis.json loaded")
+        return self.analysis.cell_name
+
+    @property
+    def cell_path(self) -> str:
+        """The cell file's path as recorded, from results.json, else analysis.json."""
+        if self.results is not None:
+            return str(self.results["cell"]["path"])
+        if self.analysis is None:
+            raise ReportError(f"{self.folder}: neither results.json nor analysis.json loaded")
+        return self.analysis.cell_path
+
+    @property
+    def limits(self) -> list[Mapping[str, Any]]:
+        """The region limits: results.json's, else analysis.json's, else none."""
+        found = (self.results or {}).get("limits")
+        if not found and self.analysis is not None:
+            found = self.analysis.limits
+        return list(found or [])
 
 
 def load_results(folder: Path) -> dict[str, Any]:
@@ -44,8 +76,9 @@ def load_results(folder: Path) -> dict[str, Any]:
     return out
 
 
-def load_analysis(folder: Path) -> dict[str, Any] | None:
-    """analysis.json of ``folder`` (None if absent), checked for the keys the report reads.
+def load_analysis(folder: Path) -> Analysis | None:
+    """analysis.json of ``folder`` (None if absent), checked for the keys the report reads,
+    as an ``Analysis``.
 
     Raises:
         ReportError: the file exists but is not JSON or lacks a key the report needs.
@@ -55,8 +88,7 @@ def load_analysis(folder: Path) -> dict[str, Any] | None:
         return None
     data = read_json(path)
     validate(data, ANALYSIS_SCHEMA, path, "re-run `isocert analyze` with this isocert")
-    out: dict[str, Any] = data
-    return out
+    return Analysis.from_json(data)
 
 
 def load_optional(folder: Path, name: str) -> dict[str, Any] | None:
@@ -84,10 +116,8 @@ def same_cell(data: FolderData) -> None:
     same cell-file SHA-256): else they would judge another cell, or another version of it."""
     from isocert.evidence.provenance import cell_sha256_of
 
-    main = data.results if data.results is not None else data.analysis
-    name = (main or {})["cell"]["name"]
-    main_file = "results.json" if data.results is not None else "analysis.json"
-    main_sha = cell_sha256_of(main)
+    name, main_file = data.cell_name, data.main_file
+    main_sha = cell_sha256_of(data.results)  # analysis.json records no cell hash
     for file, extra in (("certificate.json", data.certificate), ("stress.json", data.stress)):
         if extra is None:
             continue

@@ -327,24 +327,41 @@ def safe_set_state(
         ModelError: a non-finite d or v_rel (fail closed: such a state is never inactive),
             or shapes that do not agree with ``len(sets)``.
     """
-    d = np.atleast_1d(_finite(d_m, "d"))
-    v = np.atleast_1d(_finite(v_rel_m_s, "v"))
-    if d.shape != (len(sets),) or v.shape != d.shape:
+    d = np.asarray(d_m, dtype=np.float64).reshape(-1) if np.ndim(d_m) <= 1 else None
+    v = np.asarray(v_rel_m_s, dtype=np.float64).reshape(-1) if np.ndim(v_rel_m_s) <= 1 else None
+    n = len(sets)
+    if d is None or v is None or d.shape != (n,) or v.shape != (n,):
         raise ModelError(
-            f"safe set state: d {d.shape} and v_rel {v.shape} must both be ({len(sets)},), "
-            "one state per safe set"
+            f"safe set state: d {np.shape(d_m)} and v_rel {np.shape(v_rel_m_s)} must both be "
+            f"({n},), one state per safe set"
         )
-    v_pfl = np.array([p.v_pfl for p in sets], dtype=np.float64)
-    cap = np.array([p.v_cap for p in sets], dtype=np.float64)
-    vs = np.array([p.v_star for p in sets], dtype=np.float64)
-    a = np.array([p.a_max for p in sets], dtype=np.float64)
-    paper = np.array([p.braking == "paper" for p in sets], dtype=bool)
-    d_max = np.array([p.d_max for p in sets], dtype=np.float64)
-    dd = np.maximum(d, 0.0)
-    c = np.where(paper, vs + np.sqrt(2.0 * a * dd), np.sqrt(vs * vs + 2.0 * a * dd))
-    bound = np.maximum(v_pfl, np.minimum(cap, c))
-    active = d <= d_max
-    return SafeSetState(active, bound, v + bound, active & (v >= -bound))
+    # A Python loop over the sets: P is small in the filter and the checks (per step), and
+    # numpy's per-call overhead dominated a vectorised version (benchmarks/inside_s.py).
+    # math.sqrt and numpy's sqrt are both correctly rounded: the same B as braking_bound.
+    bound: list[float] = []
+    margin: list[float] = []
+    active: list[bool] = []
+    inside: list[bool] = []
+    sqrt, finite = math.sqrt, math.isfinite
+    for p, di, vi in zip(sets, d.tolist(), v.tolist(), strict=True):
+        if not (finite(di) and finite(vi)):
+            name = "d" if not finite(di) else "v"
+            raise ModelError(f"safe set: {name} contains non-finite values (NaN or inf)")
+        x = di if di > 0.0 else 0.0
+        a2x = 2.0 * p.a_max * x
+        c = p.v_star + sqrt(a2x) if p.braking == "paper" else sqrt(p.v_star * p.v_star + a2x)
+        b = max(p.v_pfl, min(p.v_cap, c))
+        near = di <= p.d_max
+        bound.append(b)
+        margin.append(vi + b)
+        active.append(near)
+        inside.append(near and vi >= -b)
+    return SafeSetState(
+        np.array(active, dtype=bool),
+        np.array(bound, dtype=np.float64),
+        np.array(margin, dtype=np.float64),
+        np.array(inside, dtype=bool),
+    )
 
 
 def safe_set_margin(d: ArrayLike, v: ArrayLike, p: SafeSetParams) -> NDArray[np.float64]:
