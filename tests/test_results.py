@@ -136,4 +136,14 @@ def test_load_analysis_validates_then_types(tmp_path: Path) -> None:
     (tmp_path / "analysis.json").write_text(json.dumps(bad))
     with pytest.raises(ReportError, match="pairs/0/covering: 'outside_points' is a required"):
         load_analysis(tmp_path)
+    # Every key the typed view reads is in the schema: the error names the file and the path.
+    bad = _analysis_json()
+    del bad["pairs"][0]["covering"]["reference"]["v_pfl"]
+    (tmp_path / "analysis.json").write_text(json.dumps(bad))
+    with pytest.raises(
+        ReportError,
+        match=r"analysis.json: does not match its schema: "
+        r"pairs/0/covering/reference: 'v_pfl' is a required property",
+    ):
+        load_analysis(tmp_path)
     assert load_analysis(tmp_path / "nothing") is None

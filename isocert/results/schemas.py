@@ -21,6 +21,7 @@ def results_schema() -> dict[str, Any]:
 
 
 #: The keys of analysis.json the report reads (no separate schema file: it is small).
+_RANGE = {"type": "object", "required": ["min", "max"]}
 ANALYSIS_SCHEMA: dict[str, Any] = {
     "type": "object",
     "required": ["isocert_version", "cell", "robot", "limits", "pairs"],
@@ -35,13 +36,58 @@ ANALYSIS_SCHEMA: dict[str, Any] = {
             "type": "array",
             "items": {
                 "type": "object",
-                "required": ["pair", "direction_source", "covering"],
+                "required": [
+                    "pair",
+                    "direction_source",
+                    "configuration_effective_mass_kg",
+                    "covering",
+                ],
                 "properties": {
                     "covering": {
                         "type": "object",
                         "required": ["reference", "ellipses", "coverage", "outside_points"],
+                        "properties": {
+                            "reference": {
+                                "type": "object",
+                                "required": [
+                                    "v_pfl",
+                                    "v_max",
+                                    "v_cap",
+                                    "a_max",
+                                    "a_max_clipped",
+                                    "v_star",
+                                    "v_up",
+                                    "d_max",
+                                    "braking",
+                                    "set",
+                                    "units",
+                                ],
+                            },
+                            "ellipses": {"type": "array"},
+                        },
                     }
                 },
+            },
+        },
+        "nominal_trajectory": {
+            "type": ["object", "null"],
+            "required": ["duration_s", "pairs", "filter_without_human"],
+            "properties": {
+                "pairs": {
+                    "type": "array",
+                    "items": {
+                        "type": "object",
+                        "required": [
+                            "pair",
+                            "v_max_m_s",
+                            "a_max_m_s2",
+                            "min_distance_m",
+                            "would_be_active_fraction",
+                            "series",
+                        ],
+                        "properties": {"v_max_m_s": _RANGE, "a_max_m_s2": _RANGE},
+                    },
+                }
             },
         },
     },
