@@ -298,6 +298,10 @@ def _nominal_profile(plan: RunPlan, human0: np.ndarray | None) -> NominalProfile
 def write_analysis_json(result: AnalysisResult, out: Path) -> Path:
     """``analysis.json`` under ``out`` (atomically); the figures are drawn by
     ``isocert.report.analysis_figures``."""
+    from isocert.results.analysis import Analysis
+
     out.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n"
+    # Through the class the readers load it as: no key they need can be missing.
+    typed = Analysis.from_json(result.to_json())
+    text = json.dumps(typed.to_json(), indent=2, allow_nan=False) + "\n"
     return atomic_write(out / "analysis.json", text)

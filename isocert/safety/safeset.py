@@ -29,6 +29,7 @@ Degenerate inputs, handled on purpose (docs/method.md section 3):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -284,6 +285,83 @@ def in_safe_set(d: ArrayLike, v: ArrayLike, p: SafeSetParams) -> NDArray[np.bool
     inside = (dz >= 0.0) & (dz <= p.d_max) & (vz <= p.v_up) & (vz >= -braking_bound(dz, p))
     out: NDArray[np.bool_] = ok & inside
     return out
+
+
+@dataclass(frozen=True)
+class SafeSetState:
+    """Where N states (d [m], v_rel [m/s]) lie, each against its own safe set. Arrays (N,).
+
+    Attributes:
+        active: d <= d_max of the state's set (the pair is near enough to be judged).
+        bound_m_s: B(max(d, 0)) [m/s] of the state's set (B(0) = v_PFL in penetration).
+        margin_m_s: v_rel + B(max(d, 0)) [m/s]: >= 0 on or above the braking edge.
+        inside: active and v_rel >= -B(max(d, 0)): inside S by its real edges (d = 0 counts
+            with B(0); v above the artificial edge v_up is separating, not unsafe).
+    """
+
+    active: NDArray[np.bool_]
+    bound_m_s: NDArray[np.float64]
+    margin_m_s: NDArray[np.float64]
+    inside: NDArray[np.bool_]
+
+    @property
+    def outside(self) -> NDArray[np.bool_]:
+        """Active and below the braking edge: v_rel < -B(max(d, 0)) (N,)."""
+        out: NDArray[np.bool_] = self.active & ~self.inside
+        return out
+
+
+def safe_set_state(
+    d_m: ArrayLike, v_rel_m_s: ArrayLike, sets: Sequence[SafeSetParams]
+) -> SafeSetState:
+    """ "Inside S" of N states, the i-th against ``sets[i]`` (its step's v_max, a_max): THE
+    test the filter (which pairs are active), the run checks (steps outside S) and the
+    report's phase portraits share. Same arithmetic as ``braking_bound`` element by element.
+
+    Args:
+        d_m: surface distances (N,) [m].
+        v_rel_m_s: relative velocities along u_s (N,) [m/s], negative approaching.
+        sets: N safe sets.
+
+    Raises:
+        ModelError: a non-finite d or v_rel (fail closed: such a state is never inactive),
+            or shapes that do not agree with ``len(sets)``.
+    """
+    d = np.asarray(d_m, dtype=np.float64).reshape(-1) if np.ndim(d_m) <= 1 else None
+    v = np.asarray(v_rel_m_s, dtype=np.float64).reshape(-1) if np.ndim(v_rel_m_s) <= 1 else None
+    n = len(sets)
+    if d is None or v is None or d.shape != (n,) or v.shape != (n,):
+        raise ModelError(
+            f"safe set state: d {np.shape(d_m)} and v_rel {np.shape(v_rel_m_s)} must both be "
+            f"({n},), one state per safe set"
+        )
+    # A Python loop over the sets: P is small in the filter and the checks (per step), and
+    # numpy's per-call overhead dominated a vectorised version (benchmarks/inside_s.py).
+    # math.sqrt and numpy's sqrt are both correctly rounded: the same B as braking_bound.
+    bound: list[float] = []
+    margin: list[float] = []
+    active: list[bool] = []
+    inside: list[bool] = []
+    sqrt, finite = math.sqrt, math.isfinite
+    for p, di, vi in zip(sets, d.tolist(), v.tolist(), strict=True):
+        if not (finite(di) and finite(vi)):
+            name = "d" if not finite(di) else "v"
+            raise ModelError(f"safe set: {name} contains non-finite values (NaN or inf)")
+        x = di if di > 0.0 else 0.0
+        a2x = 2.0 * p.a_max * x
+        c = p.v_star + sqrt(a2x) if p.braking == "paper" else sqrt(p.v_star * p.v_star + a2x)
+        b = max(p.v_pfl, min(p.v_cap, c))
+        near = di <= p.d_max
+        bound.append(b)
+        margin.append(vi + b)
+        active.append(near)
+        inside.append(near and vi >= -b)
+    return SafeSetState(
+        np.array(active, dtype=bool),
+        np.array(bound, dtype=np.float64),
+        np.array(margin, dtype=np.float64),
+        np.array(inside, dtype=bool),
+    )
 
 
 def safe_set_margin(d: ArrayLike, v: ArrayLike, p: SafeSetParams) -> NDArray[np.float64]:
