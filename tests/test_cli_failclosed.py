@@ -169,7 +169,7 @@ def test_a_link_touching_a_region_with_v_pfl_0_fails_and_every_json_is_strict(
 def test_the_exit_code_comes_from_memory_not_from_the_folder(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import isocert.cli as cli
+    import isocert.commands.simulate_cmd as cli
 
     out = tmp_path / "out"
     fail, ok = _fail_cell(tmp_path), _pass_cell(tmp_path)

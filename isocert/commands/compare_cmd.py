@@ -13,6 +13,16 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
+from isocert.commands.common import (
+    EXIT_FAIL,
+    EXIT_INCOMPLETE,
+    EXIT_OK,
+    _check_out,
+    _run,
+    _staged,
+    console,
+)
+
 
 def compare_command(
     cells: Annotated[list[Path], typer.Argument(help="Scenario cell files (YAML).")],
@@ -45,7 +55,6 @@ def compare_command(
     manifest.json (the folder is written whole and swapped in). Exit code 0 if every ZCBF
     run passed, 1 if one failed, 3 if one could not be judged, 2 on bad input.
     """
-    from isocert.cli import EXIT_FAIL, EXIT_INCOMPLETE, EXIT_OK, _check_out, _run, _staged, console
     from isocert.evidence.outputs import input_record, write_manifest
     from isocert.jobs.compare import compare
     from isocert.report.comparison import scenario_rows, write_comparison
