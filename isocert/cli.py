@@ -14,13 +14,17 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 import typer
+from rich.text import Text
+from typer.core import TyperGroup
 
 from isocert import __version__
 from isocert.commands import (
     analyze_cmd,
     cell_cmd,
     certify_cmd,
+    cli_args,
     compare_cmd,
+    interrupt,
     motion_cmd,
     regions_cmd,
     report_cmd,
@@ -48,11 +52,47 @@ __all__ = [
     "main",
 ]
 
+
+class _Commands(TyperGroup):
+    """The command group; Ctrl-C in a command exits 130 with one line, never a verdict's code
+    (``isocert.commands.interrupt``), whatever typer and click do with it."""
+
+    def invoke(self, ctx: Any) -> Any:  # a click Context (typer vendors click since 0.2x)
+        ran_on = False
+        with interrupt.watch() as sigint:
+            try:
+                result = super().invoke(ctx)
+            except typer.Exit:
+                # a command that ran to its exit code after a swallowed SIGINT
+                if not sigint.seen:
+                    raise
+                ran_on = True
+            except BaseException as exc:
+                # after a SIGINT, whatever else the command ended with (a broken process
+                # pool, an error) is not its outcome
+                if not (sigint.seen or isinstance(exc, KeyboardInterrupt)):
+                    raise
+            else:
+                if not sigint.seen:
+                    return result
+                ran_on = True
+        with interrupt.ignoring_sigint():  # a second Ctrl-C cannot change the outcome
+            said = interrupt.message(ran_on=ran_on).removeprefix("interrupted:")
+            text = Text("interrupted:", style="bold yellow")
+            text.append(cli_args.printable(said))
+            err_console.print(text, highlight=False, soft_wrap=True)
+        raise typer.Exit(interrupt.EXIT_INTERRUPTED) from None
+
+
 app = typer.Typer(
     name="isocert",
+    cls=_Commands,
     help="ISO/TS 15066 certification and analysis for collaborative robot cells: PFL limits per "
     "body region, the adaptive safe set of Ferraguti et al. and its ZCBF safety filter, "
     "simulated against recorded or synthetic human motion, with reports for people and CI.",
+    epilog="Exit codes: 0 PASS, 1 FAIL, 2 bad input or usage, 3 INCOMPLETE (a check could not "
+    "be made or did not run), 130 interrupted (Ctrl-C: no verdict; an output folder holds its "
+    "previous set or this run's complete set, never a mix).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,

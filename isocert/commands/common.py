@@ -21,7 +21,7 @@ from rich.markup import escape
 from rich.table import Table
 from rich.text import Text
 
-from isocert.commands import cli_args
+from isocert.commands import cli_args, interrupt
 from isocert.errors import IsocertError
 
 # Tables need room: when output is not a terminal (CI logs), do not squeeze them to 80 columns.
@@ -122,6 +122,7 @@ def _staged(out: Path, write: Callable[[Path], T], *, keep: bool = False) -> T:
     """Run ``write(staging folder)`` and swap the folder in as ``out`` whole."""
     from isocert.evidence.outputs import staged
 
+    interrupt.replacing(out)
     with staged(out, keep=keep) as stage:
         return write(stage)
 
