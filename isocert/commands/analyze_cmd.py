@@ -13,6 +13,7 @@ from rich.table import Table
 
 from isocert.commands.common import (
     EXIT_FAIL,
+    EXIT_OK,
     CellArg,
     JunitOpt,
     NoPdfOpt,
@@ -78,9 +79,13 @@ def analyze(
     console.print(
         f"wrote {len(written)} file(s) to {escape(str(out))}/ (analysis.json and figures)"
     )
-    _finish(verdict, out, report=report, pdf=not no_pdf, junit=junit, verdict_json=verdict_json)
-    if verdict.status == "FAIL":
-        raise typer.Exit(EXIT_FAIL)
+    code = EXIT_FAIL if verdict.status == "FAIL" else EXIT_OK
+    _finish(
+        verdict, out, report=report, pdf=not no_pdf, junit=junit, verdict_json=verdict_json,
+        exit_code=code, why="an analysis simulates nobody, so INCOMPLETE is its best verdict",
+    )  # fmt: skip
+    if code != EXIT_OK:
+        raise typer.Exit(code)
 
 
 def _print_coverings(analysis: dict[str, Any]) -> None:

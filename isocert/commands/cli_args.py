@@ -67,6 +67,12 @@ def solver(name: str) -> str:
 def output_folder(path: Path, option: str = "--out") -> Path:
     """A folder that exists and is writable, or can be created in a writable folder."""
     _plain(path, option)
+    if path.is_symlink():
+        raise UsageError(
+            option,
+            f"{path} is a symbolic link; give the folder itself (isocert swaps its output "
+            "folder in whole and does not replace a link)",
+        )
     if path.exists():
         if not path.is_dir():
             raise UsageError(option, f"{path} is an existing file; give a folder")

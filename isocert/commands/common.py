@@ -175,8 +175,13 @@ def _finish(
     pdf: bool,
     junit: Path | None,
     verdict_json: Path | None,
+    exit_code: int | None = None,
+    why: str = "",
 ) -> None:
-    """Write --junit / --json where asked and print the verdict with its reasons."""
+    """Write --junit / --json where asked and print the verdict with its reasons.
+
+    ``exit_code``: the code the command exits with when it is not the verdict's (``why``
+    says so on the verdict line)."""
     from isocert.report.junit import write_junit
     from isocert.report.render import write_verdict_json
 
@@ -188,7 +193,9 @@ def _finish(
     if verdict_json is not None:
         _run(lambda: _to_file(verdict_json, lambda p: write_verdict_json(verdict, p)))
     colour = {"PASS": "green", "FAIL": "red"}.get(verdict.status, "yellow")
-    console.print(f"verdict: [bold {colour}]{verdict.status}[/] (exit code {verdict.exit_code})")
+    code = verdict.exit_code if exit_code is None else exit_code
+    note = f": {why}" if why and code != verdict.exit_code else ""
+    console.print(f"verdict: [bold {colour}]{verdict.status}[/] (exit code {code}{escape(note)})")
     reasons = list(verdict.reasons)
     for reason in reasons[:8]:
         console.print(f"  - {escape(reason)}", highlight=False)
