@@ -23,6 +23,7 @@ from isocert.commands.common import (
     _raise,
     _run,
     console,
+    err_console,
 )
 
 
@@ -95,18 +96,25 @@ def certify(
         )
     loaded = _run(lambda: load_cell(cell))
     bound = _run(lambda: make_bound(loaded, human_bound))  # type: ignore[arg-type]
-    result = _run(
-        lambda: run_certify(
-            loaded,
-            configurations=configurations,
-            samples=samples,
-            seed=seed,
-            human_acceleration_m_s2=human_acceleration,
-            bound=bound,
-            closed_loop_samples=closed_loop_samples,
-            criterion=criterion,  # type: ignore[arg-type]
-        )
+    # The certificate reports no progress (minutes on a large cell): a terminal at least
+    # shows that it runs, and for how long (nothing is printed when stderr is not a terminal).
+    working = (
+        f"certify: {configurations} robot configurations, {samples} + {closed_loop_samples} "
+        "human states per configuration and pair"
     )
+    with err_console.status(escape(working)):
+        result = _run(
+            lambda: run_certify(
+                loaded,
+                configurations=configurations,
+                samples=samples,
+                seed=seed,
+                human_acceleration_m_s2=human_acceleration,
+                bound=bound,
+                closed_loop_samples=closed_loop_samples,
+                criterion=criterion,  # type: ignore[arg-type]
+            )
+        )
     from isocert.evidence.provenance import provenance
 
     data = result.to_json() | {"provenance": provenance(loaded)}

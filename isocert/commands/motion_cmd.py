@@ -14,19 +14,17 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from isocert.commands.common import EXIT_USAGE, _error, console
 from isocert.errors import IsocertError
-
-EXIT_USAGE = 2
-console = Console(width=None if sys.stdout.isatty() else 140)
-err_console = Console(stderr=True)
 
 
 def _fail(exc: IsocertError) -> typer.Exit:
-    err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+    """``error: <message>`` as every command prints it (one line, control characters
+    escaped), and exit code 2."""
+    _error(str(exc))
     return typer.Exit(EXIT_USAGE)
 
 
