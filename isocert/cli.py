@@ -59,6 +59,7 @@ class _Commands(TyperGroup):
 
     def invoke(self, ctx: Any) -> Any:  # a click Context (typer vendors click since 0.2x)
         ran_on = False
+        interrupt.reset()
         with interrupt.watch() as sigint:
             try:
                 result = super().invoke(ctx)

@@ -44,6 +44,11 @@ def run_id(folder: Path) -> str | None:
     return found if isinstance(found, str) else None
 
 
+def reset() -> None:
+    """Forget the folders of an earlier command run in this process (a new command starts)."""
+    _REPLACING.clear()
+
+
 def replacing(out: Path) -> None:
     """Note that this process is about to stage a new set for ``out`` (before it starts)."""
     _REPLACING.setdefault(out, run_id(out))
