@@ -1093,12 +1093,27 @@ def sensitivity(
         int | None, typer.Option("--workers", help="Processes; default: all cores.")
     ] = None,
     seed: Annotated[int | None, typer.Option("--seed", help="Seed; default sim.seed.")] = None,
+    executor: Annotated[
+        str, typer.Option("--executor", help="local (process pool) or dask (distributed).")
+    ] = "local",
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786."),
+    ] = None,
+    plant: Annotated[
+        str,
+        typer.Option(
+            "--plant",
+            help="kinematic (point model, fast) or pybullet (every link's geometric contacts).",
+        ),
+    ] = "kinematic",
 ) -> None:
     """Sweep the camera's rate, noise and latency: the ZCBF runs at every gamma per setting.
 
     Default grid: latency 0/33/66/100/150 ms x rate 30/60/120 Hz x noise 0/2/5 mm. Writes
     sensitivity.json and sensitivity.png/.svg (heat map of worst E/E_max and cycle time) and
-    prints the hardest sensing at which the cell still passes. Exit code 0 if every setting
+    prints the hardest sensing at which the cell still passes. Runs go through the executors
+    of `isocert stress` (--executor local|dask, --scheduler). Exit code 0 if every setting
     passes, 1 if one fails, 3 if one is incomplete, 2 on bad input.
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
@@ -1133,7 +1148,10 @@ def sensitivity(
                 points=points,
                 gammas=_gammas(gamma, []),
                 seed=seed,
+                executor=executor,  # type: ignore[arg-type]  # checked by the job
                 workers=workers,
+                scheduler=scheduler,
+                plant=plant,  # type: ignore[arg-type]  # checked by the job
                 progress=lambda done, total: bar.update(task, completed=done, total=total),
             )
         )
@@ -1144,7 +1162,7 @@ def sensitivity(
         write_sensitivity_figure(result, stage)
 
     _run(lambda: _add_to_folder(out, loaded, _command(ctx), write_own))
-    table = Table(title="Sensing sensitivity (zcbf, kinematic loop, point-model contacts)")
+    table = Table(title=f"Sensing sensitivity (zcbf, {data['plant']})")
     for col in ("rate [Hz]", "noise [mm]", "latency [ms]", "gamma [1/s]", "status",
                 "worst E/E_max", "cycle [s]"):  # fmt: skip
         table.add_column(escape(col), justify="right")

@@ -27,14 +27,22 @@ def truth(request: pytest.FixtureRequest, shared_dir: Path) -> HumanSamples:
     return samples(motion_source(cell, 0), 12.0, 0.002)
 
 
-def _violations(truth: HumanSamples, rate: float, noise: float, latency: float) -> tuple[int, int]:
-    a_max = float(np.linalg.norm(truth.acceleration, axis=2).max())
+def _violations(
+    truth: HumanSamples, rate: float, noise: float, latency: float, *, compensate: bool = True
+) -> tuple[int, int]:
+    """(steps x regions where the true position lies outside the bound, steps x regions
+    measured): every control step at which the take tracks the region, including those at
+    which the estimate has lost it (then the bound is the take's own top speed x the time
+    since the last frame)."""
+    a_max = float(np.linalg.norm(truth.acceleration, axis=2)[truth.valid].max())
+    v_max = float(np.linalg.norm(truth.velocity, axis=2)[truth.valid].max())
     camera = track(truth, rate_hz=rate, noise_std_m=noise, latency_s=latency, seed=3)
-    seen = kalman_filter(truth, camera, max_acceleration=a_max)
+    seen = kalman_filter(
+        truth, camera, max_acceleration=a_max, max_speed=v_max, latency_compensation=compensate
+    )
     err = np.linalg.norm(truth.position - seen.position, axis=2)
-    tracked = truth.valid & seen.valid
-    assert seen.position_bound is not None
-    return int(np.sum((err > seen.position_bound) & tracked)), int(tracked.sum())
+    assert seen.position_bound is not None and seen.position_bound.shape == err.shape
+    return int(np.sum((err > seen.position_bound) & truth.valid)), int(truth.valid.sum())
 
 
 @pytest.mark.parametrize(("rate", "noise", "latency"), CAMERAS)
@@ -42,7 +50,54 @@ def test_the_true_position_lies_inside_the_bound_at_every_step(
     truth: HumanSamples, rate: float, noise: float, latency: float
 ) -> None:
     bad, steps = _violations(truth, rate, noise, latency)
-    assert steps > 5000 and bad == 0
+    # 12 s at 2 ms, three regions, every step of the take measured
+    assert steps == len(truth.t) * len(truth.names) == 18000
+    assert bad == 0
+
+
+@pytest.mark.parametrize("latency", [0.05, 0.1])
+def test_without_latency_compensation_the_bound_is_violated(
+    truth: HumanSamples, latency: float
+) -> None:
+    """A controller that treats each frame as current when it arrives (no prediction over
+    the latency) sees the person where they were: on every take the true position leaves
+    its bound on thousands of steps (measured 3077-9230 of 18000 at 50-100 ms), while the
+    compensated estimate stays inside on all of them."""
+    assert _violations(truth, 60.0, 0.002, latency)[0] == 0
+    bad, steps = _violations(truth, 60.0, 0.002, latency, compensate=False)
+    assert bad > 0.1 * steps
+
+
+def test_the_estimate_predicts_over_the_latency_at_constant_velocity() -> None:
+    """Noise-free camera, a point moving at 1 m/s along x with 0.5 m/s^2 along y: the
+    estimate at step k is the last arrived frame's posterior moved by v tau (tau = latency +
+    the frame's age), not by the noisy acceleration; the uncompensated one lags by v x latency."""
+    from isocert.human.motion import GapReport
+    from isocert.human.motion import HumanSamples as Samples
+
+    dt, T = 0.002, 1500
+    t = np.arange(T) * dt
+    pos = np.zeros((T, 1, 3))
+    pos[:, 0, 0] = 1.0 * t
+    pos[:, 0, 1] = 0.25 * t * t
+    vel = np.zeros((T, 1, 3))
+    vel[:, 0, 0] = 1.0
+    vel[:, 0, 1] = 0.5 * t
+    acc = np.zeros((T, 1, 3))
+    acc[:, 0, 1] = 0.5
+    truth = Samples(t, ("p",), pos, vel, acc, np.ones((T, 1), bool), (GapReport("p"),), "test")
+    camera = track(truth, rate_hz=50.0, noise_std_m=0.0, latency_s=0.1, seed=0)
+    seen = kalman_filter(truth, camera, max_acceleration=0.5)
+    late = kalman_filter(truth, camera, max_acceleration=0.5, latency_compensation=False)
+    k = 1234  # last frame arrived: captured at step 1180 (every 10 steps), arrived at 1230
+    assert camera.latency_steps == 50
+    # x is exactly linear: the prediction is exact; y is quadratic: CV misses 1/2 a tau^2
+    tau = (k - 1180) * dt
+    assert seen.position[k, 0, 0] == pytest.approx(pos[k, 0, 0], abs=1e-6)
+    assert late.position[k, 0, 0] == pytest.approx(pos[k, 0, 0] - 1.0 * 0.1, abs=1e-6)
+    assert pos[k, 0, 1] - seen.position[k, 0, 1] == pytest.approx(0.25 * tau * tau, rel=1e-3)
+    err = np.linalg.norm(pos[:, 0] - seen.position[:, 0], axis=1)
+    assert np.all(err[100:] <= seen.position_bound[100:, 0])
 
 
 def test_the_bound_without_its_acceleration_term_is_violated(shared_dir: Path) -> None:
@@ -66,7 +121,7 @@ def test_prediction_bound_formula_and_lost_points() -> None:
     got = prediction_bound(cov, state, since, tau, lost, 10.0, 2.0, 1.0 / 60.0)
     var = 1e-4 + 2 * 0.05 * 2e-5 + 0.05**2 * 4e-3
     h = 0.05 + 1.0 / 60.0
-    assert got[0, 0] == pytest.approx(4.03 * np.sqrt(var) + 0.5 * h * h * (10.0 + 1.0))
+    assert got[0, 0] == pytest.approx(4.03 * np.sqrt(var) + 0.5 * h * h * 10.0)
     assert got[0, 1] == pytest.approx(2.0 * (0.3 + 0.05))
     with pytest.raises(Exception, match="max_acceleration"):
         prediction_bound(cov, state, since, tau, lost, float("nan"), 2.0)

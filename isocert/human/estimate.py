@@ -23,23 +23,36 @@ metres away, so prediction without a valid frame stops after ``max_coast_s``: th
 position is then held at rest and ``HumanEstimate.valid`` is False until the point is
 seen again. By default the filter starts warm (as if tracking had run before t = 0).
 
-The prediction bound (``HumanEstimate.position_bound``, m, per control step and point): the
-estimate at step k is the posterior of the last frame to arrive (captured tau seconds before
-k) predicted by F(tau). With the true motion p(t_j + s) = p_j + v_j s + int_0^s (s - u) a du,
-the error of that prediction is
+Latency compensation. The estimate at control step k is the posterior of the last frame to
+have *arrived* (captured ``tau`` = latency + the frame's age before k) predicted forward to k,
+so the controller sees where the person is now, not where the camera saw them. The forward
+prediction is constant-velocity, p^ + v^ tau: the filter's acceleration estimate is far too
+noisy to extrapolate with (at 60 Hz and 2 mm noise its steady-state std is 4.8 m/s^2, and
+over 0.1 s of latency it would add 0.5 m/s of velocity error and 2.4 cm of position error,
+measured on the paper's arm: position error max 0.097 m with it, 0.043 m without). The
+estimated acceleration is still handed to the ZCBF row (a_h in beta), as the paper does.
+``latency_compensation=False`` treats each frame as current when it arrives (the prediction
+then covers only the age since arrival): kept to show what the compensation buys.
 
-    e = (p_j - p^_j) + (v_j - v^_j) tau + int_0^tau (tau - u) (a(t_j + u) - a^_j) du.
+The prediction bound (``HumanEstimate.position_bound``, m, per control step and point): with
+the true motion p(t_j + s) = p_j + v_j s + int_0^s (s - u) a du, the error of the prediction
+is
+
+    e = (p_j - p^_j) + (v_j - v^_j) tau + int_0^tau (tau - u) a(t_j + u) du.
 
 The first two terms are the filter's own error at the frame: per axis a zero-mean error of
 variance sigma^2 = P_pp + 2 tau P_pv + tau^2 P_vv from the posterior covariance P (the
 covariance, not a constant, so a gap, a cold start or a noisy camera widen it). The third is
-bounded by 1/2 tau^2 (A + |a^_j|) for any motion with |a| <= A (the cell's human acceleration
-bound); the horizon is widened by one frame period T_f (``prediction_bound`` says why). So
-|e| <= Z sigma_max + 1/2 (tau + T_f)^2 (A + |a^_j|) with Z = ``BOUND_Z`` (the 99.9 %
-radius of a 3-D Gaussian of per-axis std sigma_max). Past the coasting limit (the point is
-lost) the held position is bounded by the distance a person at ``max_speed`` covers since
-the last frame. The controller adds the bound to the region's radius: it protects against
-every position the person may be at, not only the estimate.
+bounded by 1/2 tau^2 A for any motion with |a| <= A (``human.max_acceleration``); the
+horizon is widened by one frame period T_f (``prediction_bound`` says why). So
+|e| <= Z sigma_max + 1/2 (tau + T_f)^2 A with Z = ``BOUND_Z`` (the 99.9 % radius of a 3-D
+Gaussian of per-axis std sigma_max). Past the coasting limit (the point is lost) the held
+position is bounded by the distance a person at ``max_speed`` covers since the last frame.
+The controller adds the bound to the region's radius in every pair's row, the one-step guard
+and the fallback (``SafetyFilter.set_sensing_bound``): it protects against every position
+the person may be at, not only the estimate. The checks keep the true radii and the true
+motion, and every run measures how often the true position left the widened sphere
+(``bound_coverage``).
 """
 
 from __future__ import annotations
@@ -178,13 +191,21 @@ def steady_state_covariance(period_s: float, jerk_std: float, noise_std_m: float
 
 
 def _coast(
-    state: FloatArray, since: FloatArray, tau: FloatArray, max_coast_s: float
+    state: FloatArray,
+    since: FloatArray,
+    tau: FloatArray,
+    max_coast_s: float,
+    *,
+    with_acceleration: bool = True,
 ) -> tuple[FloatArray, BoolArray]:
     """Predict ``state`` (..., 3) by ``tau`` (...), but never beyond ``max_coast_s`` after
-    the last valid update (``since`` s ago): past that the position is held, at rest."""
+    the last valid update (``since`` s ago): past that the position is held, at rest.
+    ``with_acceleration`` False: constant velocity (the estimated acceleration is kept in
+    the state but not integrated)."""
     tc = np.clip(max_coast_s - since, 0.0, tau)
-    p = state[..., 0] + state[..., 1] * tc + 0.5 * state[..., 2] * tc * tc
-    v = state[..., 1] + state[..., 2] * tc
+    w = 1.0 if with_acceleration else 0.0
+    p = state[..., 0] + state[..., 1] * tc + 0.5 * w * state[..., 2] * tc * tc
+    v = state[..., 1] + w * state[..., 2] * tc
     a = state[..., 2].copy()
     lost = since + tau > max_coast_s
     v[lost] = 0.0
@@ -201,6 +222,7 @@ def kalman_filter(
     warm_start: bool = True,
     max_acceleration: float = DEFAULT_MAX_ACCELERATION,
     max_speed: float = DEFAULT_MAX_SPEED,
+    latency_compensation: bool = True,
 ) -> HumanEstimate:
     """Constant-acceleration Kalman estimate at every control step of ``samples``, with
     the prediction bound of the module doc (``max_acceleration`` m/s^2, ``max_speed`` m/s).
@@ -210,6 +232,9 @@ def kalman_filter(
         max_coast_s: longest prediction without a valid frame, s (counted from the last
             valid frame's capture, so it must exceed latency + one frame period); after
             it the estimate holds its position at rest and is marked invalid.
+        latency_compensation: predict each frame forward by its latency and age (module
+            doc). False: predict only by the age since the frame arrived, as if captured
+            then (no compensation; the bound then ignores the latency too, and fails).
         warm_start: start as if the camera had tracked the person long before t = 0: the
             state is the truth at t = 0 plus an error drawn (seed ``camera.seed + 1``) from
             the settled covariance. False: start from the first frame at rest, with prior
@@ -269,8 +294,10 @@ def kalman_filter(
         unseen[e] = np.where(use[e - 1], 0.0, unseen[e - 1] + n * dt)
     k = np.arange(T)
     arrived = np.searchsorted(camera.step + camera.latency_steps, k, side="right")  # event index
-    tau = ((k - event_step[arrived]) * dt)[:, None] * np.ones((1, C))
-    out, lost = _coast(states[arrived], unseen[arrived], tau, max_coast_s)
+    origin = event_step[arrived] + (0 if latency_compensation else camera.latency_steps)
+    origin[arrived == 0] = 0  # the warm prior at t = 0 is not a frame
+    tau = ((k - origin) * dt)[:, None] * np.ones((1, C))
+    out, lost = _coast(states[arrived], unseen[arrived], tau, max_coast_s, with_acceleration=False)
     bound = (
         prediction_bound(
             covs[arrived],
@@ -313,17 +340,21 @@ def prediction_bound(
     max_speed: float,
     period_s: float = 0.0,
 ) -> FloatArray:
-    """Per control step and coordinate (T, C), m: Z sigma + 1/2 (tau + T_f)^2 (A + |a^|)
+    """Per control step and coordinate (T, C), m: Z sigma + 1/2 (tau + T_f)^2 A
     (module doc) from the posterior covariance ``cov`` (T, C, 3, 3) and state (T, C, 3) of
-    the last frame, its age ``tau`` (T, C) s and the frame period T_f = ``period_s``; for a
+    the last frame (``state`` is kept for the record: the constant-velocity prediction
+    does not use the estimated acceleration), its age ``tau`` (T, C) s and the frame period
+    T_f = ``period_s``; for a
     lost point max_speed (since + tau). The (T, P) bound of a point is the largest over its
     3 coordinates' entries, each computed with that coordinate's std (the largest per-axis
     std bounds the 3-D error).
 
     T_f is added to the prediction horizon of the acceleration term because the posterior
     itself rests on the previous frame's prediction, over one period in which the true
-    acceleration may have changed by up to A + |a^|: a filter on noise-free frames has no
-    covariance left to cover that mismatch, so the horizon covers it."""
+    acceleration may have changed by up to 2 A: a filter on noise-free frames has no
+    covariance left to cover that mismatch, so the horizon covers it. Measured on the
+    recorded takes (60 Hz, 2 mm, 50 ms, the take's own A): without T_f the Handover take's
+    hand leaves the bound on 21 steps, with it on none (tests/test_sensing_bound.py)."""
     if not (np.isfinite(max_acceleration) and max_acceleration >= 0.0):
         raise ModelError(f"max_acceleration must be >= 0 m/s^2, got {max_acceleration!r}")
     if not (np.isfinite(max_speed) and max_speed >= 0.0):
@@ -331,7 +362,7 @@ def prediction_bound(
     var = cov[..., 0, 0] + 2.0 * tau * cov[..., 0, 1] + tau * tau * cov[..., 1, 1]
     sigma = np.sqrt(np.maximum(var, 0.0))
     horizon = tau + period_s
-    drift = 0.5 * horizon * horizon * (max_acceleration + np.abs(state[..., 2]))
+    drift = 0.5 * horizon * horizon * max_acceleration
     bound = BOUND_Z * sigma + drift
     return np.where(lost, max_speed * (since + tau), bound)
 
@@ -347,6 +378,7 @@ def estimate(
     warm_start: bool = True,
     seed: int = 0,
     max_acceleration: float = DEFAULT_MAX_ACCELERATION,
+    max_speed: float = DEFAULT_MAX_SPEED,
 ) -> HumanEstimate:
     """Track ``samples`` with a camera (see :func:`track`) and Kalman-filter the frames
     (see :func:`kalman_filter`, which also bounds the prediction error)."""
@@ -360,4 +392,5 @@ def estimate(
         max_coast_s=max_coast_s,
         warm_start=warm_start,
         max_acceleration=max_acceleration,
+        max_speed=max_speed,
     )

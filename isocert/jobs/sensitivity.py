@@ -6,9 +6,13 @@ user must see for which sensing the cell still passes, and what it costs in cycl
 
 Each grid point replaces ``human.sensing`` (rate_hz, noise_std, latency) and runs the zcbf
 method at every gamma in the kinematic loop (no PyBullet: point-model contacts only, as in
-``isocert stress``), in a local process pool; the same seed gives the same numbers for any
-number of workers. Every run is judged with the run checks of the verdict (task, exposure,
-invariance, contact energy, sustained contact) against the TRUE human motion.
+``isocert stress``), on the executors of ``isocert stress`` (``isocert.jobs.stress.run_jobs``:
+a local process pool or Dask); results are ordered by grid point, so the same seed gives the
+same numbers for any executor and number of workers. Each point also measures the prediction
+bound it ran with: on how many tracked control steps the true position of a region lay
+outside the estimate's widened sphere (``bound_violations`` of ``bound_steps``). Every run
+is judged with the run checks of the verdict (task, exposure, invariance, contact energy,
+sustained contact) against the TRUE human motion.
 
 Default grid (``DEFAULT_LATENCIES_S`` x ``DEFAULT_RATES_HZ`` x ``DEFAULT_NOISES_M``): latency
 0 / 33 / 66 / 100 / 150 ms, camera 30 / 60 / 120 Hz, noise 0 / 2 / 5 mm (1 sigma per axis).
@@ -16,16 +20,17 @@ Default grid (``DEFAULT_LATENCIES_S`` x ``DEFAULT_RATES_HZ`` x ``DEFAULT_NOISES_
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
 
 from isocert.errors import ModelError
 from isocert.model.build import Cell, load_cell
 from isocert.model.cell import parse_cell
+
+if TYPE_CHECKING:
+    from isocert.jobs.stress import Executor, PlantKind
 
 DEFAULT_LATENCIES_S = (0.0, 0.033, 0.066, 0.1, 0.15)
 DEFAULT_RATES_HZ = (30.0, 60.0, 120.0)
@@ -68,11 +73,19 @@ class SensingRun:
     steps_outside_safe_set: int
     cycle_time_s: float | None
     reasons: tuple[str, ...]
+    bound_violations: int = 0  # tracked steps x regions with |true - seen| > bound
+    bound_steps: int = 0  # tracked steps x regions measured
+    bound_max_m: float = 0.0  # the largest bound of the run, m
 
     def to_json(self) -> dict[str, Any]:
         return {
             "sensing": self.point.to_json(),
             "gamma": self.gamma,
+            "prediction_bound": {
+                "violations": self.bound_violations,
+                "steps": self.bound_steps,
+                "max_m": self.bound_max_m,
+            },
             "status": self.status,
             "worst_energy_ratio": self.worst_energy_ratio,
             "contacts": self.contacts,
@@ -87,6 +100,8 @@ class SensitivityResult:
     cell: str
     seed: int
     runs: tuple[SensingRun, ...]
+    executor: str = "local"
+    plant: str = "kinematic"
 
     @property
     def gammas(self) -> tuple[float, ...]:
@@ -114,7 +129,12 @@ class SensitivityResult:
         return {
             "cell": self.cell,
             "seed": self.seed,
-            "plant": "kinematic (point-model contacts)",
+            "plant": (
+                "kinematic (point-model contacts)"
+                if self.plant == "kinematic"
+                else "PyBullet (point-model and every link's geometric contacts)"
+            ),
+            "executor": self.executor,
             "status": self.status,
             "gammas": list(self.gammas),
             "passing_frontier": [p.to_json() for p in self.passing_frontier()],
@@ -146,14 +166,21 @@ def grid(
 _CELLS: dict[str, Cell] = {}
 
 
-def _job(args: tuple[str, SensingPoint, tuple[float, ...] | None, int]) -> list[SensingRun]:
-    """Worker: the zcbf runs of ``cell_path`` at one sensing point."""
+_Args = tuple[int, str, SensingPoint, tuple[float, ...] | None, int, str]
+
+
+def _job(args: _Args) -> list[SensingRun]:
+    """Worker: the zcbf runs of ``cell_path`` at one sensing point (``args[0]`` is its
+    index in the grid, for ordering) in the kinematic loop or in PyBullet (``args[5]``)."""
+    import numpy as np
+
     from isocert.evidence.verdict import run_checks, verdict_of
     from isocert.jobs.simulate import simulate_cell
     from isocert.sim.loop import KinematicPlant
     from isocert.sim.runtime import tune_malloc
+    from isocert.sim.scenario import human_motion
 
-    cell_path, point, gammas, seed = args
+    _, cell_path, point, gammas, seed, plant = args
     tune_malloc()
     base = _CELLS.get(cell_path)
     if base is None:
@@ -162,16 +189,25 @@ def _job(args: tuple[str, SensingPoint, tuple[float, ...] | None, int]) -> list[
     data["human"]["sensing"].update(
         rate_hz=point.rate_hz, noise_std=point.noise_std_m, latency=point.latency_s
     )
-    from dataclasses import replace
-
     cell = replace(base, spec=parse_cell(data, cell_path))
     result = simulate_cell(
         cell,
         gammas=gammas,
         seed=seed,
         methods=["zcbf"],
-        plant_factory=lambda c: KinematicPlant(c.spec.controller.dt),
+        plant_factory=(
+            (lambda c: KinematicPlant(c.spec.controller.dt)) if plant == "kinematic" else None
+        ),
     )
+    # The bound the runs used, measured against the true motion over the longest run.
+    steps = max((r.log.steps for r in result.runs), default=0)
+    truth, seen = human_motion(cell, max(steps, 2) * cell.spec.controller.dt, seed)
+    err = np.linalg.norm(truth.position - seen.position, axis=2)
+    tracked = truth.valid & seen.valid
+    bound = seen.position_bound if seen.position_bound is not None else np.zeros_like(err)
+    violations = int(np.sum((err > bound) & tracked))
+    measured = int(tracked.sum())
+    largest = float(bound.max(initial=0.0))
     results = result.to_json()
     out = []
     for run, data_run in zip(result.runs, results["runs"], strict=True):
@@ -189,6 +225,9 @@ def _job(args: tuple[str, SensingPoint, tuple[float, ...] | None, int]) -> list[
                 steps_outside_safe_set=int(run.invariance.steps_outside_safe_set),
                 cycle_time_s=run.cycle_time_s,
                 reasons=tuple(c.message for c in verdict.checks if c.outcome != "pass"),
+                bound_violations=violations,
+                bound_steps=measured,
+                bound_max_m=largest,
             )
         )
     return out
@@ -200,25 +239,44 @@ def sensitivity(
     points: Sequence[SensingPoint] | None = None,
     gammas: Sequence[float] | None = None,
     seed: int | None = None,
+    executor: Executor = "local",
     workers: int | None = None,
+    scheduler: str | None = None,
+    timeout_s: float | None = None,
+    plant: PlantKind = "kinematic",
     progress: Callable[[int, int], None] | None = None,
 ) -> SensitivityResult:
-    """Run the zcbf method at every gamma for every sensing point (default ``grid()``)."""
+    """Run the zcbf method at every gamma for every sensing point (default ``grid()``), on
+    the stress executors (``executor`` "local" or "dask", ``scheduler`` a Dask address).
+    ``plant`` "pybullet" runs the cell's ``sim.mode`` in PyBullet, so the geometric contacts
+    of every robot link count too (slower); "kinematic" the point model only."""
+    from isocert.jobs.stress import run_jobs
+
     pts = tuple(points) if points is not None else grid()
     seed = cell.spec.sim.seed if seed is None else seed
-    jobs = [(str(cell.path), p, tuple(gammas) if gammas else None, seed) for p in pts]
+    if executor not in ("local", "dask"):
+        raise ModelError(f"sensitivity: executor {executor!r}; expected 'local' or 'dask'")
+    if scheduler is not None and executor != "dask":
+        raise ModelError("sensitivity: a scheduler address needs executor 'dask'")
+    if plant not in ("kinematic", "pybullet"):
+        raise ModelError(f"sensitivity: plant {plant!r}; expected 'kinematic' or 'pybullet'")
+    path = str(cell.path.resolve())
+    g = tuple(gammas) if gammas else None
+    jobs: list[_Args] = [(i, path, p, g, seed, plant) for i, p in enumerate(pts)]
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
-    runs: list[SensingRun] = []
-    if workers == 1:
+    if executor == "local" and workers == 1:  # in this process: no spawn, same numbers
+        parts = []
         for i, job in enumerate(jobs):
-            runs += _job(job)
+            parts.append(_job(job))
             if progress is not None:
                 progress(i + 1, len(jobs))
     else:
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            for i, part in enumerate(pool.map(_job, jobs)):  # in order: deterministic
-                runs += part
-                if progress is not None:
-                    progress(i + 1, len(jobs))
-    return SensitivityResult(cell=cell.spec.name, seed=seed, runs=tuple(runs))
+        parts = run_jobs(
+            _job, jobs, executor=executor, workers=workers, scheduler=scheduler,
+            progress=progress, timeout_s=timeout_s,
+        )  # fmt: skip
+    order = {p: i for i, p in enumerate(pts)}
+    parts.sort(key=lambda part: order[part[0].point] if part else -1)
+    runs = tuple(r for part in parts for r in part)
+    label = executor if scheduler is None else f"dask ({scheduler})"
+    return SensitivityResult(cell=cell.spec.name, seed=seed, runs=runs, executor=label, plant=plant)

@@ -599,14 +599,38 @@ def _validate(s: StressSettings) -> None:
         raise ModelError(f"stress: worst = {s.worst}; pass >= 0")
 
 
+def run_jobs(
+    fn: Callable[[Any], Any],
+    jobs: Sequence[Any],
+    *,
+    executor: Executor = "local",
+    workers: int = 1,
+    scheduler: str | None = None,
+    progress: ProgressFn | None = None,
+    timeout_s: float | None = None,
+) -> list[Any]:
+    """``fn(job)`` for every job on the stress executors (module doc), in completion order:
+    the caller sorts. ``fn`` must be a module-level function and ``jobs`` picklable (used by
+    ``isocert.jobs.sensitivity``)."""
+    if executor == "local":
+        return _run_local(list(jobs), workers, progress, timeout_s, fn)
+    if executor == "dask":
+        return _run_dask(list(jobs), workers, scheduler, progress, timeout_s, fn)
+    raise ModelError(f"executor {executor!r}; expected 'local' or 'dask'")
+
+
 def _run_local(
-    jobs: list[_Job], workers: int, progress: ProgressFn | None, timeout_s: float | None
-) -> list[SampleOutcome]:
+    jobs: list[Any],
+    workers: int,
+    progress: ProgressFn | None,
+    timeout_s: float | None,
+    fn: Callable[[Any], Any] | None = None,
+) -> list[Any]:
     # Spawned, not forked: the caller may hold threads (a Dask client, a progress bar).
     context = multiprocessing.get_context("spawn")
     out = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(run_job, job) for job in jobs]
+        futures = [pool.submit(fn or run_job, job) for job in jobs]
         try:
             for k, f in enumerate(as_completed(futures, timeout=timeout_s), start=1):
                 out.append(f.result())
@@ -640,12 +664,13 @@ DASK_WORKER_CONFIG: dict[str, Any] = {
 
 
 def _run_dask(
-    jobs: list[_Job],
+    jobs: list[Any],
     workers: int,
     scheduler: str | None,
     progress: ProgressFn | None,
     timeout_s: float | None,
-) -> list[SampleOutcome]:
+    fn: Callable[[Any], Any] | None = None,
+) -> list[Any]:
     try:
         import distributed
     except ImportError:
@@ -669,7 +694,7 @@ def _run_dask(
         client = distributed.Client(scheduler, timeout=timeout_s or 30)
     out: list[SampleOutcome] = []
     try:
-        futures = client.map(run_job, jobs, pure=False)
+        futures = client.map(fn or run_job, jobs, pure=False)
         try:
             done = distributed.as_completed(futures, timeout=timeout_s)
             for k, f in enumerate(done, start=1):
