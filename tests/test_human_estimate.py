@@ -80,9 +80,21 @@ def test_noiseless_constant_acceleration_converges_to_truth() -> None:
     s = polynomial_samples(4.0, 0.002, (0.5, -0.2, 1.0), (0.3, 0.0, -0.1), (0.5, -1.0, 0.2))
     est = estimate(s, rate_hz=60.0, noise_std_m=0.0, warm_start=False, seed=0)
     late = s.t > 2.0
-    np.testing.assert_allclose(est.position[late], s.position[late], atol=1e-6)
-    np.testing.assert_allclose(est.velocity[late], s.velocity[late], atol=1e-4)
+    # Between frames the estimate is the last posterior at constant velocity (latency
+    # compensation, isocert.human.estimate): exactly 1/2 a tau^2 and a tau short of the truth
+    # at the frame's age tau, and exact on the frame steps themselves.
+    frames = track(s, rate_hz=60.0, noise_std_m=0.0).step
+    k = np.arange(len(s.t))
+    tau = (k - frames[np.searchsorted(frames, k, side="right") - 1]) * 0.002
+    a0 = np.array([0.5, -1.0, 0.2])
+    expected_p = s.position[:, 0] - 0.5 * a0 * tau[:, None] ** 2
+    expected_v = s.velocity[:, 0] - a0 * tau[:, None]
+    np.testing.assert_allclose(est.position[late, 0], expected_p[late], atol=1e-6)
+    np.testing.assert_allclose(est.velocity[late, 0], expected_v[late], atol=1e-4)
     np.testing.assert_allclose(est.acceleration[late], s.acceleration[late], atol=1e-2)
+    on_frame = np.isin(k, frames) & late
+    assert on_frame.sum() > 100 and tau[late].max() > 0.015
+    np.testing.assert_allclose(est.position[on_frame], s.position[on_frame], atol=1e-6)
     np.testing.assert_array_equal(
         est.velocity[0], 0.0
     )  # started cold, at rest: convergence is real
