@@ -103,7 +103,7 @@ def main() -> int:
                 rows.append(
                     {
                         "cell": key,
-                        "sensing": "ideal" if r.point == points[0] else "camera",
+                        "setting": "ideal" if r.point == points[0] else "camera",
                         **r.to_json(),
                         "cycle_ratio_to_ideal": (
                             None

@@ -43,16 +43,26 @@ is
 The first two terms are the filter's own error at the frame: per axis a zero-mean error of
 variance sigma^2 = P_pp + 2 tau P_pv + tau^2 P_vv from the posterior covariance P (the
 covariance, not a constant, so a gap, a cold start or a noisy camera widen it). The third is
-bounded by 1/2 tau^2 A for any motion with |a| <= A (``human.max_acceleration``); the
-horizon is widened by one frame period T_f (``prediction_bound`` says why). So
-|e| <= Z sigma_max + 1/2 (tau + T_f)^2 A with Z = ``BOUND_Z`` (the 99.9 % radius of a 3-D
-Gaussian of per-axis std sigma_max). Past the coasting limit (the point is lost) the held
-position is bounded by the distance a person at ``max_speed`` covers since the last frame.
-The controller adds the bound to the region's radius in every pair's row, the one-step guard
-and the fallback (``SafetyFilter.set_sensing_bound``): it protects against every position
-the person may be at, not only the estimate. The checks keep the true radii and the true
-motion, and every run measures how often the true position left the widened sphere
-(``bound_coverage``).
+bounded by 1/2 tau^2 A for any motion with |a| <= A (``human.max_acceleration``). One more
+term covers what the covariance cannot: the posterior rests on the filter's own
+constant-acceleration prediction from the previous frame, one period T_f earlier, which
+misses the truth by up to 1/2 T_f^2 (A + |a^|) in position and T_f (A + |a^|) in velocity
+(a filter on noise-free frames has no covariance left for that mismatch). So
+
+    |e| <= Z sigma_max + 1/2 A tau^2 + (A + |a^|) T_f (tau + T_f / 2)
+
+with Z = ``BOUND_Z`` (the 99.9 % radius of a 3-D Gaussian of per-axis std sigma_max). Past
+the coasting limit (the point is lost) the held position is bounded by the distance a
+person at ``max_speed`` covers since the last frame. The controller adds the bound to the
+region's radius in every pair's row, the one-step guard and the fallback
+(``SafetyFilter.set_sensing_bound``): it protects against every position the person may be
+at, not only the estimate. The checks keep the true radii and the true motion;
+``isocert sensitivity`` measures, per sensing setting, on how many steps the true position
+left the widened sphere (``prediction_bound.violations``).
+
+What the bound does not cover: a person faster than A (the cell states A, and the bound is
+only as good as it), the velocity error in the ZCBF row (the row uses the estimated relative
+velocity; only the distance is widened), and the 0.1 % Gaussian tail.
 """
 
 from __future__ import annotations
@@ -340,29 +350,25 @@ def prediction_bound(
     max_speed: float,
     period_s: float = 0.0,
 ) -> FloatArray:
-    """Per control step and coordinate (T, C), m: Z sigma + 1/2 (tau + T_f)^2 A
-    (module doc) from the posterior covariance ``cov`` (T, C, 3, 3) and state (T, C, 3) of
-    the last frame (``state`` is kept for the record: the constant-velocity prediction
-    does not use the estimated acceleration), its age ``tau`` (T, C) s and the frame period
-    T_f = ``period_s``; for a
-    lost point max_speed (since + tau). The (T, P) bound of a point is the largest over its
-    3 coordinates' entries, each computed with that coordinate's std (the largest per-axis
-    std bounds the 3-D error).
+    """Per control step and coordinate (T, C), m:
+    Z sigma + 1/2 A tau^2 + (A + |a^|) T_f (tau + T_f / 2) (module doc), from the posterior
+    covariance ``cov`` (T, C, 3, 3) and state (T, C, 3) of the last frame, its age ``tau``
+    (T, C) s and the frame period T_f = ``period_s``; for a lost point max_speed (since +
+    tau). The (T, P) bound of a point is the largest over its 3 coordinates' entries, each
+    computed with that coordinate's std (the largest per-axis std bounds the 3-D error).
 
-    T_f is added to the prediction horizon of the acceleration term because the posterior
-    itself rests on the previous frame's prediction, over one period in which the true
-    acceleration may have changed by up to 2 A: a filter on noise-free frames has no
-    covariance left to cover that mismatch, so the horizon covers it. Measured on the
-    recorded takes (60 Hz, 2 mm, 50 ms, the take's own A): without T_f the Handover take's
-    hand leaves the bound on 21 steps, with it on none (tests/test_sensing_bound.py)."""
+    At tau = 0 (ideal sensing: a frame every control step, no latency) only the mismatch
+    term 1/2 T_f^2 (A + |a^|) is left. Measured on the recorded takes (60 Hz, 2 mm, 50 ms,
+    the take's own A): without the mismatch term the Handover take's hand leaves the bound
+    on 21 steps, with it on none (tests/test_sensing_bound.py)."""
     if not (np.isfinite(max_acceleration) and max_acceleration >= 0.0):
         raise ModelError(f"max_acceleration must be >= 0 m/s^2, got {max_acceleration!r}")
     if not (np.isfinite(max_speed) and max_speed >= 0.0):
         raise ModelError(f"max_speed must be >= 0 m/s, got {max_speed!r}")
     var = cov[..., 0, 0] + 2.0 * tau * cov[..., 0, 1] + tau * tau * cov[..., 1, 1]
     sigma = np.sqrt(np.maximum(var, 0.0))
-    horizon = tau + period_s
-    drift = 0.5 * horizon * horizon * max_acceleration
+    mismatch = max_acceleration + np.abs(state[..., 2])
+    drift = 0.5 * max_acceleration * tau * tau + mismatch * period_s * (tau + 0.5 * period_s)
     bound = BOUND_Z * sigma + drift
     return np.where(lost, max_speed * (since + tau), bound)
 

@@ -354,13 +354,21 @@ class SafetySpec(_Strict):
 
 
 class SensingSpec(_Strict):
-    """How the controller sees the person: a camera with noise, then a Kalman filter."""
+    """How the controller sees the person: a camera with noise, then a Kalman filter.
+
+    The defaults describe a real camera, not ideal tracking: the paper's experiment (an
+    Intel RealSense D415 depth camera with Nuitrack skeleton tracking, 60 Hz), with 5 mm
+    noise per axis and 100 ms from capture to controller (depth processing, tracking,
+    transport; not given by the paper: measure your own). Ideal sensing, as in the paper's
+    simulation, is ``{rate_hz: 500, noise_std: 0, latency: 0}`` and is named so in reports."""
 
     rate_hz: Annotated[Real, Between(0.1, 1e4, "Hz")] = Field(
-        60.0, description="Camera frame rate, Hz."
+        60.0, description="Camera frame rate, Hz (default: the paper's D415 + Nuitrack)."
     )
-    noise_std: Distance = Field(0.005, description="Position noise (1 sigma), m.")
-    latency: Annotated[Real, Between(0.0, 60.0, "s")] = Field(0.0, description="Camera latency, s.")
+    noise_std: Distance = Field(0.005, description="Position noise (1 sigma per axis), m.")
+    latency: Annotated[Real, Between(0.0, 60.0, "s")] = Field(
+        0.1, description="Camera latency, capture to controller, s."
+    )
     margin: Distance = Field(
         0.0,
         description="Added to every region radius in the controller only (not in the checks), "
