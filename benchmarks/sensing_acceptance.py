@@ -59,9 +59,15 @@ def _placed(take: str, folder: Path) -> Path:
 
 
 def _bundled(name: str, folder: Path) -> Path:
+    """A bundled cell, zcbf only. The whole-body variant gets the paper cell's bound on the
+    person (``human.max_speed``, ``max_acceleration``: the same arm, 0.41 m/s, 0.65 m/s^2),
+    which its file leaves at the defaults (2 m/s, 10 m/s^2)."""
     path = ROOT / "cells" / f"{name}.yaml"
     data = _absolute(yaml.safe_load(path.read_text()), path.parent)
     data["sim"]["methods"] = ["zcbf"]
+    paper = yaml.safe_load((ROOT / "cells" / "ur5_paper.yaml").read_text())["human"]
+    for key in ("max_speed", "max_acceleration"):
+        data["human"].setdefault(key, paper[key])
     out = folder / f"{name}.yaml"
     out.write_text(yaml.safe_dump(data))
     return out

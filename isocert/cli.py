@@ -1164,7 +1164,7 @@ def sensitivity(
     _run(lambda: _add_to_folder(out, loaded, _command(ctx), write_own))
     table = Table(title=f"Sensing sensitivity (zcbf, {data['plant']})")
     for col in ("rate [Hz]", "noise [mm]", "latency [ms]", "gamma [1/s]", "status",
-                "worst E/E_max", "cycle [s]"):  # fmt: skip
+                "worst E/E_max", "cycle [s]", "outside bound"):  # fmt: skip
         table.add_column(escape(col), justify="right")
     for r in result.runs:
         ratio = "not permitted" if r.worst_energy_ratio is None else f"{r.worst_energy_ratio:.2f}"
@@ -1172,6 +1172,7 @@ def sensitivity(
         table.add_row(
             f"{r.point.rate_hz:g}", f"{1000 * r.point.noise_std_m:g}",
             f"{1000 * r.point.latency_s:g}", f"{r.gamma:g}", r.status, ratio, cycle,
+            f"{r.bound_violations} of {r.bound_steps} steps",
         )  # fmt: skip
     console.print(table)
     frontier = result.passing_frontier()

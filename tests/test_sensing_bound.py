@@ -198,3 +198,38 @@ def test_the_bound_keeps_the_filter_farther_from_the_estimate(tmp_path: Path) ->
         )  # fmt: skip
         closest[bound] = float(result.runs[0].log.d.min())  # true distance, true radii
     assert closest[True] > closest[False] + 0.005
+
+
+def test_without_latency_compensation_the_paper_arm_is_hit(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Closed loop, kinematic plant, the paper cell's tool and arm with a 60 Hz camera,
+    2 mm noise and 100 ms latency (the issue's camera): with the estimate predicted over
+    the latency the filter keeps the true state inside S and never touches (cycle within
+    1 % of ideal sensing's 4.858 s); with the frame taken as current on arrival the robot
+    leaves the true S and hits the arm above E_max (measured: 29 steps, 8.8 E_max)."""
+    import functools
+
+    import isocert.sim.scenario as scenario
+    from isocert.human.estimate import estimate
+    from isocert.jobs.simulate import simulate_cell
+    from isocert.safety.covering import CoveringCache
+    from isocert.sim.loop import KinematicPlant
+
+    cell = load_cell(_camera_cell(tmp_path, latency=0.1))
+    cache = CoveringCache(cell.spec.safety.ellipses)
+    outcome = {}
+    for compensate in (True, False):
+        monkeypatch.setattr(
+            scenario, "estimate", functools.partial(estimate, latency_compensation=compensate)
+        )
+        run = simulate_cell(
+            cell, gammas=[15.0], cache=cache,
+            plant_factory=lambda c: KinematicPlant(c.spec.controller.dt),
+        ).runs[0]  # fmt: skip
+        outcome[compensate] = run
+    good, late = outcome[True], outcome[False]
+    assert good.invariance.steps_outside_safe_set == 0 and not good.contacts
+    assert good.cycle_time_s is not None and good.cycle_time_s < 1.01 * 4.858
+    assert late.invariance.steps_outside_safe_set > 0 and late.contacts
+    assert float(late.log.d.min()) < 0.0

@@ -71,3 +71,35 @@ def test_command_writes_the_sweep_and_exits_by_its_status(tmp_path: Path) -> Non
     assert section["run"] and section["figure"].startswith("data:image/png;base64,")
     assert section["sentence"].startswith(("Hardest sensing", "No sensing setting"))
     assert _sensitivity(tmp_path) == {"run": False}
+
+
+def _one_cycle_cell(tmp_path: Path) -> Path:
+    data = yaml.safe_load((CELLS / "ur5_paper.yaml").read_text())
+    data["robot"]["urdf"] = str((CELLS / "robots" / "ur5.urdf").resolve())
+    data["task"]["cycles"] = 1
+    cell = tmp_path / "cell.yaml"
+    cell.write_text(yaml.safe_dump(data))
+    return cell
+
+
+def test_the_stress_pool_gives_the_in_process_numbers_in_grid_order(tmp_path: Path) -> None:
+    """Runs go through ``isocert.jobs.stress.run_jobs`` (the stress executors): two workers
+    return, in grid order, exactly what one process computes, and each point measures the
+    prediction bound it ran with."""
+    from isocert.jobs.sensitivity import sensitivity
+    from isocert.model.build import load_cell
+
+    cell = load_cell(_one_cycle_cell(tmp_path))
+    points = grid([60.0], [0.002], [0.1, 0.0])
+    alone = sensitivity(cell, points=points, gammas=[15.0], workers=1)
+    pooled = sensitivity(cell, points=points, gammas=[15.0], workers=2)
+    assert [r.point for r in pooled.runs] == list(points)
+    assert pooled.to_json() == alone.to_json()
+    for r in alone.runs:
+        assert r.bound_steps > 1000 and r.bound_violations == 0
+    late, now = alone.runs
+    assert late.bound_max_m > now.bound_max_m > 0.0  # latency widens the bound
+    with pytest.raises(ModelError, match="executor"):
+        sensitivity(cell, points=points, executor="spark")  # type: ignore[arg-type]
+    with pytest.raises(ModelError, match="plant"):
+        sensitivity(cell, points=points, plant="mujoco")  # type: ignore[arg-type]

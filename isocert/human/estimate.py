@@ -67,6 +67,7 @@ velocity; only the distance is widened), and the 0.1 % Gaussian tail.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,6 +85,23 @@ velocity RMS error, m/s, for jerk_std 5 / 10 / 20 / 30): random reaching at 2 m/
 Handover and Lifting hands: 0.13 / 0.17 / 0.24 / 0.30; frame differences: 0.73. The
 smoother settings lag on fast reaches (99th percentile error 1.4 m/s at 5, 0.8 at 20),
 which matters more near a person than the noise on slow motion."""
+MANOEUVRE_TIME_S = 0.25
+"""Time over which a person's acceleration may swing across its bound A, s: the process
+noise is the white jerk whose acceleration random walk over this time has std A
+(``jerk_std_for``)."""
+
+
+def jerk_std_for(max_acceleration: float) -> float:
+    """The filter's white-jerk std for a person bounded by ``max_acceleration`` A, m/s^2:
+    A / sqrt(MANOEUVRE_TIME_S) = 2 A (m/s^2.5; at least 0.01). The filter's model then
+    describes the person the cell states, as the bound does: at the default A = 10 m/s^2
+    it is DEFAULT_JERK_STD. Measured (60 Hz, 2 mm, 100 ms; prediction error max / mean
+    bound, m): the paper's arm (A = 0.65) 0.043 / 0.058 with jerk std 20, 0.017 / 0.023
+    with 2 A = 1.3; the recorded takes with their own A (18-33 m/s^2) inside the bound at
+    every step with either (tests/test_sensing_bound.py)."""
+    return max(max_acceleration / math.sqrt(MANOEUVRE_TIME_S), 0.01)
+
+
 DEFAULT_MAX_COAST_S = 0.25
 """Longest prediction without a valid frame, s; then the estimate is held (see below)."""
 INITIAL_SPEED_STD = 2.0
@@ -227,7 +245,7 @@ def kalman_filter(
     samples: HumanSamples,
     camera: CameraTrack,
     *,
-    jerk_std: float = DEFAULT_JERK_STD,
+    jerk_std: float | None = None,
     max_coast_s: float = DEFAULT_MAX_COAST_S,
     warm_start: bool = True,
     max_acceleration: float = DEFAULT_MAX_ACCELERATION,
@@ -238,7 +256,8 @@ def kalman_filter(
     the prediction bound of the module doc (``max_acceleration`` m/s^2, ``max_speed`` m/s).
 
     Args:
-        jerk_std: sqrt of the white-jerk spectral density, m/s^2.5.
+        jerk_std: sqrt of the white-jerk spectral density, m/s^2.5; None:
+            ``jerk_std_for(max_acceleration)``.
         max_coast_s: longest prediction without a valid frame, s (counted from the last
             valid frame's capture, so it must exceed latency + one frame period); after
             it the estimate holds its position at rest and is marked invalid.
@@ -250,6 +269,8 @@ def kalman_filter(
             the settled covariance. False: start from the first frame at rest, with prior
             std 1 m, INITIAL_SPEED_STD and INITIAL_ACCELERATION_STD.
     """
+    if jerk_std is None:
+        jerk_std = jerk_std_for(max_acceleration)
     if not (np.isfinite(jerk_std) and jerk_std > 0.0):
         raise ModelError(f"jerk_std must be positive (m/s^2.5), got {jerk_std!r}")
     dt, T, P = samples.dt, len(samples.t), len(samples.names)
@@ -379,12 +400,13 @@ def estimate(
     rate_hz: float = 60.0,
     noise_std_m: float = 0.005,
     latency_s: float = 0.0,
-    jerk_std: float = DEFAULT_JERK_STD,
+    jerk_std: float | None = None,
     max_coast_s: float = DEFAULT_MAX_COAST_S,
     warm_start: bool = True,
     seed: int = 0,
     max_acceleration: float = DEFAULT_MAX_ACCELERATION,
     max_speed: float = DEFAULT_MAX_SPEED,
+    latency_compensation: bool = True,
 ) -> HumanEstimate:
     """Track ``samples`` with a camera (see :func:`track`) and Kalman-filter the frames
     (see :func:`kalman_filter`, which also bounds the prediction error)."""
@@ -399,4 +421,5 @@ def estimate(
         warm_start=warm_start,
         max_acceleration=max_acceleration,
         max_speed=max_speed,
+        latency_compensation=latency_compensation,
     )

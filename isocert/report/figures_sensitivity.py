@@ -18,7 +18,8 @@ from isocert.jobs.sensitivity import SensitivityResult
 def figure_sensitivity(result: SensitivityResult) -> Figure:
     """One panel per gamma: rows (rate, noise), columns latency; colour worst E/E_max
     (capped at 2; a contact where none is permitted is drawn at the cap and marked),
-    text the cycle time in s ('—' not completed) and the status."""
+    text the cycle time in s ('—' not completed), the status, and 'b' where the measured
+    prediction bound was violated on some step."""
     gammas = result.gammas
     rows = sorted({(r.point.rate_hz, r.point.noise_std_m) for r in result.runs}, reverse=True)
     cols = sorted({r.point.latency_s for r in result.runs})
@@ -36,6 +37,8 @@ def figure_sensitivity(result: SensitivityResult) -> Figure:
             grid[i, j] = 2.0 if r.worst_energy_ratio is None else min(r.worst_energy_ratio, 2.0)
             cycle = "—" if r.cycle_time_s is None else f"{r.cycle_time_s:.1f}"
             mark = {"PASS": "", "FAIL": "✗", "INCOMPLETE": "?"}.get(r.status, "?")
+            if r.bound_violations:  # the true position left the widened sphere
+                mark += "b"
             ax.text(j, i, f"{cycle}{mark}", ha="center", va="center", fontsize=7)
         image = ax.imshow(grid, cmap="RdYlGn_r", vmin=0.0, vmax=2.0, aspect="auto")
         ax.set_xticks(range(len(cols)), [f"{1000 * c:g}" for c in cols])
@@ -44,7 +47,11 @@ def figure_sensitivity(result: SensitivityResult) -> Figure:
         ax.set_title(f"gamma {gamma:g} 1/s")
     if image is not None:
         fig.colorbar(image, ax=axes[0].tolist(), label="worst E / E_max (capped at 2)")
-    fig.suptitle("Sensing sensitivity: text = cycle time [s]; ✗ FAIL, ? INCOMPLETE", fontsize=9)
+    fig.suptitle(
+        f"Sensing sensitivity ({result.plant}): text = cycle time [s]; ✗ FAIL, ? INCOMPLETE, "
+        "b the true position left the prediction bound",
+        fontsize=9,
+    )
     return fig
 
 
