@@ -61,8 +61,12 @@ at, not only the estimate. The checks keep the true radii and the true motion;
 left the widened sphere (``prediction_bound.violations``).
 
 What the bound does not cover: a person faster than A (the cell states A, and the bound is
-only as good as it), the velocity error in the ZCBF row (the row uses the estimated relative
-velocity; only the distance is widened), and the 0.1 % Gaussian tail.
+only as good as it: the recorded takes' smoothed hands reach 18-33 m/s^2, and with the
+default A = 10 m/s^2 the Handover hand leaves the bound on 66 of 18000 steps at 60 Hz, 2 mm,
+50 ms; with the take's own A on none), the velocity error in the ZCBF row (the row uses
+the estimated relative velocity; only the distance is widened: near contact the braking
+curve is steep, so the distance slack covers some velocity error, not all), and the 0.1 %
+Gaussian tail.
 """
 
 from __future__ import annotations
@@ -379,9 +383,9 @@ def prediction_bound(
     computed with that coordinate's std (the largest per-axis std bounds the 3-D error).
 
     At tau = 0 (ideal sensing: a frame every control step, no latency) only the mismatch
-    term 1/2 T_f^2 (A + |a^|) is left. Measured on the recorded takes (60 Hz, 2 mm, 50 ms,
-    the take's own A): without the mismatch term the Handover take's hand leaves the bound
-    on 21 steps, with it on none (tests/test_sensing_bound.py)."""
+    term 1/2 T_f^2 (A + |a^|) is left. Measured on the recorded takes (the take's own A):
+    without the mismatch term the Lifting take's hand leaves the bound on 4 steps with a
+    noise-free 120 Hz camera, with it on none (tests/test_sensing_bound.py)."""
     if not (np.isfinite(max_acceleration) and max_acceleration >= 0.0):
         raise ModelError(f"max_acceleration must be >= 0 m/s^2, got {max_acceleration!r}")
     if not (np.isfinite(max_speed) and max_speed >= 0.0):
