@@ -23,27 +23,55 @@ metres away, so prediction without a valid frame stops after ``max_coast_s``: th
 position is then held at rest and ``HumanEstimate.valid`` is False until the point is
 seen again. By default the filter starts warm (as if tracking had run before t = 0).
 
-The prediction bound (``HumanEstimate.position_bound``, m, per control step and point): the
-estimate at step k is the posterior of the last frame to arrive (captured tau seconds before
-k) predicted by F(tau). With the true motion p(t_j + s) = p_j + v_j s + int_0^s (s - u) a du,
-the error of that prediction is
+Latency compensation. The estimate at control step k is the posterior of the last frame to
+have *arrived* (captured ``tau`` = latency + the frame's age before k) predicted forward to k,
+so the controller sees where the person is now, not where the camera saw them. The forward
+prediction is constant-velocity, p^ + v^ tau: the filter's acceleration estimate is far too
+noisy to extrapolate with (at 60 Hz and 2 mm noise its steady-state std is 4.8 m/s^2, and
+over 0.1 s of latency it would add 0.5 m/s of velocity error and 2.4 cm of position error,
+measured on the paper's arm: position error max 0.097 m with it, 0.043 m without). The
+estimated acceleration is still handed to the ZCBF row (a_h in beta), as the paper does.
+``latency_compensation=False`` treats each frame as current when it arrives (the prediction
+then covers only the age since arrival): kept to show what the compensation buys.
 
-    e = (p_j - p^_j) + (v_j - v^_j) tau + int_0^tau (tau - u) (a(t_j + u) - a^_j) du.
+The prediction bound (``HumanEstimate.position_bound``, m, per control step and point): with
+the true motion p(t_j + s) = p_j + v_j s + int_0^s (s - u) a du, the error of the prediction
+is
+
+    e = (p_j - p^_j) + (v_j - v^_j) tau + int_0^tau (tau - u) a(t_j + u) du.
 
 The first two terms are the filter's own error at the frame: per axis a zero-mean error of
 variance sigma^2 = P_pp + 2 tau P_pv + tau^2 P_vv from the posterior covariance P (the
 covariance, not a constant, so a gap, a cold start or a noisy camera widen it). The third is
-bounded by 1/2 tau^2 (A + |a^_j|) for any motion with |a| <= A (the cell's human acceleration
-bound); the horizon is widened by one frame period T_f (``prediction_bound`` says why). So
-|e| <= Z sigma_max + 1/2 (tau + T_f)^2 (A + |a^_j|) with Z = ``BOUND_Z`` (the 99.9 %
-radius of a 3-D Gaussian of per-axis std sigma_max). Past the coasting limit (the point is
-lost) the held position is bounded by the distance a person at ``max_speed`` covers since
-the last frame. The controller adds the bound to the region's radius: it protects against
-every position the person may be at, not only the estimate.
+bounded by 1/2 tau^2 A for any motion with |a| <= A (``human.max_acceleration``). One more
+term covers what the covariance cannot: the posterior rests on the filter's own
+constant-acceleration prediction from the previous frame, one period T_f earlier, which
+misses the truth by up to 1/2 T_f^2 (A + |a^|) in position and T_f (A + |a^|) in velocity
+(a filter on noise-free frames has no covariance left for that mismatch). So
+
+    |e| <= Z sigma_max + 1/2 A tau^2 + (A + |a^|) T_f (tau + T_f / 2)
+
+with Z = ``BOUND_Z`` (the 99.9 % radius of a 3-D Gaussian of per-axis std sigma_max). Past
+the coasting limit (the point is lost) the held position is bounded by the distance a
+person at ``max_speed`` covers since the last frame. The controller adds the bound to the
+region's radius in every pair's row, the one-step guard and the fallback
+(``SafetyFilter.set_sensing_bound``): it protects against every position the person may be
+at, not only the estimate. The checks keep the true radii and the true motion;
+``isocert sensitivity`` measures, per sensing setting, on how many steps the true position
+left the widened sphere (``prediction_bound.violations``).
+
+What the bound does not cover: a person faster than A (the cell states A, and the bound is
+only as good as it: the recorded takes' smoothed hands reach 18-33 m/s^2, and with the
+default A = 10 m/s^2 the Handover hand leaves the bound on 66 of 18000 steps at 60 Hz, 2 mm,
+50 ms; with the take's own A on none), the velocity error in the ZCBF row (the row uses
+the estimated relative velocity; only the distance is widened: near contact the braking
+curve is steep, so the distance slack covers some velocity error, not all), and the 0.1 %
+Gaussian tail.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +89,23 @@ velocity RMS error, m/s, for jerk_std 5 / 10 / 20 / 30): random reaching at 2 m/
 Handover and Lifting hands: 0.13 / 0.17 / 0.24 / 0.30; frame differences: 0.73. The
 smoother settings lag on fast reaches (99th percentile error 1.4 m/s at 5, 0.8 at 20),
 which matters more near a person than the noise on slow motion."""
+MANOEUVRE_TIME_S = 0.25
+"""Time over which a person's acceleration may swing across its bound A, s: the process
+noise is the white jerk whose acceleration random walk over this time has std A
+(``jerk_std_for``)."""
+
+
+def jerk_std_for(max_acceleration: float) -> float:
+    """The filter's white-jerk std for a person bounded by ``max_acceleration`` A, m/s^2:
+    A / sqrt(MANOEUVRE_TIME_S) = 2 A (m/s^2.5; at least 0.01). The filter's model then
+    describes the person the cell states, as the bound does: at the default A = 10 m/s^2
+    it is DEFAULT_JERK_STD. Measured (60 Hz, 2 mm, 100 ms; prediction error max / mean
+    bound, m): the paper's arm (A = 0.65) 0.043 / 0.058 with jerk std 20, 0.017 / 0.023
+    with 2 A = 1.3; the recorded takes with their own A (18-33 m/s^2) inside the bound at
+    every step with either (tests/test_sensing_bound.py)."""
+    return max(max_acceleration / math.sqrt(MANOEUVRE_TIME_S), 0.01)
+
+
 DEFAULT_MAX_COAST_S = 0.25
 """Longest prediction without a valid frame, s; then the estimate is held (see below)."""
 INITIAL_SPEED_STD = 2.0
@@ -178,13 +223,21 @@ def steady_state_covariance(period_s: float, jerk_std: float, noise_std_m: float
 
 
 def _coast(
-    state: FloatArray, since: FloatArray, tau: FloatArray, max_coast_s: float
+    state: FloatArray,
+    since: FloatArray,
+    tau: FloatArray,
+    max_coast_s: float,
+    *,
+    with_acceleration: bool = True,
 ) -> tuple[FloatArray, BoolArray]:
     """Predict ``state`` (..., 3) by ``tau`` (...), but never beyond ``max_coast_s`` after
-    the last valid update (``since`` s ago): past that the position is held, at rest."""
+    the last valid update (``since`` s ago): past that the position is held, at rest.
+    ``with_acceleration`` False: constant velocity (the estimated acceleration is kept in
+    the state but not integrated)."""
     tc = np.clip(max_coast_s - since, 0.0, tau)
-    p = state[..., 0] + state[..., 1] * tc + 0.5 * state[..., 2] * tc * tc
-    v = state[..., 1] + state[..., 2] * tc
+    w = 1.0 if with_acceleration else 0.0
+    p = state[..., 0] + state[..., 1] * tc + 0.5 * w * state[..., 2] * tc * tc
+    v = state[..., 1] + w * state[..., 2] * tc
     a = state[..., 2].copy()
     lost = since + tau > max_coast_s
     v[lost] = 0.0
@@ -196,25 +249,32 @@ def kalman_filter(
     samples: HumanSamples,
     camera: CameraTrack,
     *,
-    jerk_std: float = DEFAULT_JERK_STD,
+    jerk_std: float | None = None,
     max_coast_s: float = DEFAULT_MAX_COAST_S,
     warm_start: bool = True,
     max_acceleration: float = DEFAULT_MAX_ACCELERATION,
     max_speed: float = DEFAULT_MAX_SPEED,
+    latency_compensation: bool = True,
 ) -> HumanEstimate:
     """Constant-acceleration Kalman estimate at every control step of ``samples``, with
     the prediction bound of the module doc (``max_acceleration`` m/s^2, ``max_speed`` m/s).
 
     Args:
-        jerk_std: sqrt of the white-jerk spectral density, m/s^2.5.
+        jerk_std: sqrt of the white-jerk spectral density, m/s^2.5; None:
+            ``jerk_std_for(max_acceleration)``.
         max_coast_s: longest prediction without a valid frame, s (counted from the last
             valid frame's capture, so it must exceed latency + one frame period); after
             it the estimate holds its position at rest and is marked invalid.
+        latency_compensation: predict each frame forward by its latency and age (module
+            doc). False: predict only by the age since the frame arrived, as if captured
+            then (no compensation; the bound then ignores the latency too, and fails).
         warm_start: start as if the camera had tracked the person long before t = 0: the
             state is the truth at t = 0 plus an error drawn (seed ``camera.seed + 1``) from
             the settled covariance. False: start from the first frame at rest, with prior
             std 1 m, INITIAL_SPEED_STD and INITIAL_ACCELERATION_STD.
     """
+    if jerk_std is None:
+        jerk_std = jerk_std_for(max_acceleration)
     if not (np.isfinite(jerk_std) and jerk_std > 0.0):
         raise ModelError(f"jerk_std must be positive (m/s^2.5), got {jerk_std!r}")
     dt, T, P = samples.dt, len(samples.t), len(samples.names)
@@ -269,8 +329,10 @@ def kalman_filter(
         unseen[e] = np.where(use[e - 1], 0.0, unseen[e - 1] + n * dt)
     k = np.arange(T)
     arrived = np.searchsorted(camera.step + camera.latency_steps, k, side="right")  # event index
-    tau = ((k - event_step[arrived]) * dt)[:, None] * np.ones((1, C))
-    out, lost = _coast(states[arrived], unseen[arrived], tau, max_coast_s)
+    origin = event_step[arrived] + (0 if latency_compensation else camera.latency_steps)
+    origin[arrived == 0] = 0  # the warm prior at t = 0 is not a frame
+    tau = ((k - origin) * dt)[:, None] * np.ones((1, C))
+    out, lost = _coast(states[arrived], unseen[arrived], tau, max_coast_s, with_acceleration=False)
     bound = (
         prediction_bound(
             covs[arrived],
@@ -313,25 +375,25 @@ def prediction_bound(
     max_speed: float,
     period_s: float = 0.0,
 ) -> FloatArray:
-    """Per control step and coordinate (T, C), m: Z sigma + 1/2 (tau + T_f)^2 (A + |a^|)
-    (module doc) from the posterior covariance ``cov`` (T, C, 3, 3) and state (T, C, 3) of
-    the last frame, its age ``tau`` (T, C) s and the frame period T_f = ``period_s``; for a
-    lost point max_speed (since + tau). The (T, P) bound of a point is the largest over its
-    3 coordinates' entries, each computed with that coordinate's std (the largest per-axis
-    std bounds the 3-D error).
+    """Per control step and coordinate (T, C), m:
+    Z sigma + 1/2 A tau^2 + (A + |a^|) T_f (tau + T_f / 2) (module doc), from the posterior
+    covariance ``cov`` (T, C, 3, 3) and state (T, C, 3) of the last frame, its age ``tau``
+    (T, C) s and the frame period T_f = ``period_s``; for a lost point max_speed (since +
+    tau). The (T, P) bound of a point is the largest over its 3 coordinates' entries, each
+    computed with that coordinate's std (the largest per-axis std bounds the 3-D error).
 
-    T_f is added to the prediction horizon of the acceleration term because the posterior
-    itself rests on the previous frame's prediction, over one period in which the true
-    acceleration may have changed by up to A + |a^|: a filter on noise-free frames has no
-    covariance left to cover that mismatch, so the horizon covers it."""
+    At tau = 0 (ideal sensing: a frame every control step, no latency) only the mismatch
+    term 1/2 T_f^2 (A + |a^|) is left. Measured on the recorded takes (the take's own A):
+    without the mismatch term the Lifting take's hand leaves the bound on 4 steps with a
+    noise-free 120 Hz camera, with it on none (tests/test_sensing_bound.py)."""
     if not (np.isfinite(max_acceleration) and max_acceleration >= 0.0):
         raise ModelError(f"max_acceleration must be >= 0 m/s^2, got {max_acceleration!r}")
     if not (np.isfinite(max_speed) and max_speed >= 0.0):
         raise ModelError(f"max_speed must be >= 0 m/s, got {max_speed!r}")
     var = cov[..., 0, 0] + 2.0 * tau * cov[..., 0, 1] + tau * tau * cov[..., 1, 1]
     sigma = np.sqrt(np.maximum(var, 0.0))
-    horizon = tau + period_s
-    drift = 0.5 * horizon * horizon * (max_acceleration + np.abs(state[..., 2]))
+    mismatch = max_acceleration + np.abs(state[..., 2])
+    drift = 0.5 * max_acceleration * tau * tau + mismatch * period_s * (tau + 0.5 * period_s)
     bound = BOUND_Z * sigma + drift
     return np.where(lost, max_speed * (since + tau), bound)
 
@@ -342,11 +404,13 @@ def estimate(
     rate_hz: float = 60.0,
     noise_std_m: float = 0.005,
     latency_s: float = 0.0,
-    jerk_std: float = DEFAULT_JERK_STD,
+    jerk_std: float | None = None,
     max_coast_s: float = DEFAULT_MAX_COAST_S,
     warm_start: bool = True,
     seed: int = 0,
     max_acceleration: float = DEFAULT_MAX_ACCELERATION,
+    max_speed: float = DEFAULT_MAX_SPEED,
+    latency_compensation: bool = True,
 ) -> HumanEstimate:
     """Track ``samples`` with a camera (see :func:`track`) and Kalman-filter the frames
     (see :func:`kalman_filter`, which also bounds the prediction error)."""
@@ -360,4 +424,6 @@ def estimate(
         max_coast_s=max_coast_s,
         warm_start=warm_start,
         max_acceleration=max_acceleration,
+        max_speed=max_speed,
+        latency_compensation=latency_compensation,
     )
