@@ -14,119 +14,82 @@ Units are SI throughout (m, s, kg, N, N/m, rad).
 
 from __future__ import annotations
 
-import re
 import unicodedata
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
-from pydantic import (
-    AfterValidator,
-    BaseModel,
-    ConfigDict,
-    Field,
-    GetCoreSchemaHandler,
-    GetJsonSchemaHandler,
-    ValidationError,
-    field_validator,
-    model_validator,
-)
-from pydantic_core import core_schema
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from isocert.errors import CellError
+from isocert.model.cell_human import (
+    ApproachMotionSpec,
+    BvhMotionSpec,
+    C3dMotionSpec,
+    CsvMotionSpec,
+    HumanRegionSpec,
+    HumanSpec,
+    MotionSpec,
+    PeriodicMotionSpec,
+    PlacementSpec,
+    RandomReachingSpec,
+    RegionLimitsSpec,
+    SensingSpec,
+    StaticMotionSpec,
+    ViconMotionSpec,
+)
+from isocert.model.cell_types import (
+    MAX_DESCRIPTION_CHARS,
+    MAX_SEED,
+    MAX_STRING_CHARS,
+    SAFE_NAME_PATTERN,
+    SAFE_NAME_RULE,
+    SCHEMA_VERSION,
+    Between,
+    Distance,
+    Gamma,
+    JointAccel,
+    JointSpeed,
+    JointValue,
+    Radius,
+    Real,
+    RobotMass,
+    SafeName,
+    Seconds,
+    Seed,
+    Speed,
+    Vector3,
+    is_safe_name,
+)
+from isocert.model.cell_types import StrictModel as _Strict
 from isocert.model.yamlio import read_yaml
 
-__all__ = ["CellSpec", "cell_json_schema", "key_path", "parse_cell", "read_yaml"]
-
-SCHEMA_VERSION = 1
-
-#: Names that become part of file names, pairs and report anchors (cell name, region ids,
-#: control-point names): 1-64 characters from A-Z a-z 0-9 _ . - , not starting with . or -.
-SAFE_NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$"
-SAFE_NAME_RULE = (
-    "1-64 characters from A-Z a-z 0-9 _ . - (not starting with . or -), so that it cannot "
-    "become a path"
-)
-#: Longest string anywhere in a cell file (characters); `description` may hold more.
-MAX_STRING_CHARS = 1024
-MAX_DESCRIPTION_CHARS = 4000
-#: Seeds are 32-bit unsigned integers (every random source is seeded from them).
-MAX_SEED = 2**32 - 1
-
-_SAFE_NAME = re.compile(SAFE_NAME_PATTERN)
-
-# strict: a YAML `true` is not 1.0 kg; allow_inf_nan=False: `.nan` and `.inf` are refused.
-Real = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-
-
-@dataclass(frozen=True)
-class Between:
-    """Annotated metadata: a number in [lo, hi] (or (lo, hi] with ``open_lo``); the error
-    gives the range with its unit, the JSON Schema the same bounds."""
-
-    lo: float
-    hi: float
-    unit: str = ""
-    open_lo: bool = False
-
-    @property
-    def text(self) -> str:
-        unit = f" {self.unit}" if self.unit else ""
-        low = "greater than" if self.open_lo else "greater than or equal to"
-        return f"a number {low} {self.lo:g}{unit} and at most {self.hi:g}{unit}"
-
-    def check(self, value: float) -> float:
-        if (value <= self.lo if self.open_lo else value < self.lo) or value > self.hi:
-            raise ValueError(self.text)
-        return value
-
-    def __get_pydantic_core_schema__(
-        self, source: Any, handler: GetCoreSchemaHandler
-    ) -> core_schema.CoreSchema:
-        return core_schema.no_info_after_validator_function(self.check, handler(source))
-
-    def __get_pydantic_json_schema__(
-        self, schema: core_schema.CoreSchema, handler: GetJsonSchemaHandler
-    ) -> dict[str, Any]:
-        out = dict(handler(schema))
-        out["exclusiveMinimum" if self.open_lo else "minimum"] = self.lo
-        out["maximum"] = self.hi
-        return out
-
-
-def is_safe_name(value: str) -> bool:
-    """True if ``value`` may name a cell, region or control point (``SAFE_NAME_RULE``)."""
-    return _SAFE_NAME.fullmatch(value) is not None
-
-
-def _safe_name(value: str) -> str:
-    if not is_safe_name(value):
-        raise ValueError(f"a name of {SAFE_NAME_RULE}")
-    return value
-
-
-SafeName = Annotated[str, AfterValidator(_safe_name)]
-Metres = Annotated[Real, Between(-1e3, 1e3, "m")]
-Vector3 = Annotated[list[Metres], Field(min_length=3, max_length=3)]
-Degrees3 = Annotated[
-    list[Annotated[Real, Between(-360.0, 360.0, "deg")]], Field(min_length=3, max_length=3)
+# Re-exported: the schema's parts live in cell_types / cell_human; callers import them here.
+__all__ = [
+    "MAX_SEED",
+    "SAFE_NAME_PATTERN",
+    "SAFE_NAME_RULE",
+    "ApproachMotionSpec",
+    "BvhMotionSpec",
+    "C3dMotionSpec",
+    "CellSpec",
+    "CsvMotionSpec",
+    "HumanRegionSpec",
+    "HumanSpec",
+    "MethodName",
+    "MotionSpec",
+    "PeriodicMotionSpec",
+    "PlacementSpec",
+    "RandomReachingSpec",
+    "RegionLimitsSpec",
+    "SensingSpec",
+    "StaticMotionSpec",
+    "ViconMotionSpec",
+    "cell_json_schema",
+    "is_safe_name",
+    "key_path",
+    "parse_cell",
+    "read_yaml",
 ]
-JointValue = Annotated[Real, Between(-1e3, 1e3, "rad (m for prismatic joints)")]
-Radius = Annotated[Real, Between(1e-3, 2.0, "m")]
-Seconds = Annotated[Real, Between(0.0, 1e5, "s")]
-Seed = Annotated[int, Field(strict=True, ge=0, le=MAX_SEED)]
-Distance = Annotated[Real, Between(0.0, 10.0, "m")]
-Speed = Annotated[Real, Between(1e-3, 100.0, "m/s")]
-Gamma = Annotated[Real, Between(1e-3, 1e4, "1/s")]
-JointSpeed = Annotated[Real, Between(0.0, 1e3, "rad/s (m/s for prismatic joints)", open_lo=True)]
-JointAccel = Annotated[Real, Between(1e-3, 1e5, "rad/s^2 (m/s^2 for prismatic joints)")]
-RobotMass = Annotated[Real, Between(1e-2, 1e5, "kg")]
-
-
-class _Strict(BaseModel):
-    """Unknown keys are errors (a typo must not pass silently); models are immutable."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class ControlPointSpec(_Strict):
@@ -202,43 +165,6 @@ class RobotSpec(_Strict):
         if v.count("auto") > 1:
             raise ValueError("`auto` at most once")
         return v
-
-
-class RegionLimitsSpec(_Strict):
-    force: Annotated[Real, Between(0.0, 1e4, "N", open_lo=True)] | None = Field(
-        None, description="F_max, N, the permissible force for this contact type, used as is."
-    )
-    stiffness: Annotated[Real, Between(0.0, 1e8, "N/m", open_lo=True)] | None = Field(
-        None, description="k, N/m."
-    )
-    mass: Annotated[Real, Between(0.0, 500.0, "kg", open_lo=True)] | None = Field(
-        None, description="m_h, effective mass of the region, kg."
-    )
-
-
-class HumanRegionSpec(_Strict):
-    id: SafeName = Field(
-        description=f"The name of this region in the cell and in outputs ({SAFE_NAME_RULE})."
-    )
-    region: str | None = Field(
-        None, description="A key of the body-region data (isocert regions); null = inline."
-    )
-    limits: RegionLimitsSpec = Field(
-        RegionLimitsSpec(), description="Overrides of the body-region values, SI."
-    )
-    contact: Literal["transient", "quasi_static"] = "transient"
-    radius: Radius = Field(0.05, description="Sphere radius r_h of the region, m (> 0).")
-    area: str | None = Field(
-        None,
-        description="Table A.2 specific area of the region whose pressure limit applies "
-        "with a contact area (e.g. forearm_muscle); null = the region's strictest area.",
-    )
-    justification: str | None = Field(
-        None,
-        description="Why limits more permissive than ISO/TS 15066 (or inline limits) are "
-        "acceptable here, e.g. a risk assessment or measurement reference; printed in the "
-        "report. Required by --strict for such limits.",
-    )
 
 
 class TaskSpec(_Strict):
@@ -351,201 +277,6 @@ class SafetySpec(_Strict):
         "control period: the ZCBF guarantee is continuous-time.",
     )
     ssm: SsmSpec = SsmSpec()
-
-
-class SensingSpec(_Strict):
-    """How the controller sees the person: a camera with noise, then a Kalman filter."""
-
-    rate_hz: Annotated[Real, Between(0.1, 1e4, "Hz")] = Field(
-        60.0, description="Camera frame rate, Hz."
-    )
-    noise_std: Distance = Field(0.005, description="Position noise (1 sigma), m.")
-    latency: Annotated[Real, Between(0.0, 60.0, "s")] = Field(0.0, description="Camera latency, s.")
-    margin: Distance = Field(
-        0.0,
-        description="Added to every region radius in the controller only (not in the checks), "
-        "m: a fixed guard band on top of the sensing bound.",
-    )
-    bound: bool = Field(
-        True,
-        description="Widen every region in the controller, each step, by the bound on the "
-        "estimate's position error (posterior covariance, frame age and latency, human "
-        "acceleration bound; isocert.human.estimate). false: trust the estimate (comparison).",
-    )
-
-
-class PlacementSpec(_Strict):
-    """Where and when a recorded take plays: take time tau(t) = start_at + time_scale *
-    max(t - delay, 0), s after the take's first frame, at run time t."""
-
-    offset: Vector3 = Field([0.0, 0.0, 0.0], description="Added after rotation, m.")
-    rotation_rpy_deg: Degrees3 = Field([0.0, 0.0, 0.0], description="Roll, pitch, yaw, deg.")
-    start_at: Annotated[Real, Between(0.0, 1e6, "s")] = Field(
-        0.0,
-        description="Take time shown when the take starts to play, s after its first frame "
-        "(skips the take's beginning).",
-    )
-    delay: Annotated[Real, Between(0.0, 1e6, "s")] = Field(
-        0.0,
-        description="Run time at which the take starts to play, s; until then the person "
-        "stands still at the start_at frame.",
-    )
-    time_shift: Real | None = Field(
-        None, description="Removed (read two ways): use start_at or delay instead."
-    )
-    scale: Annotated[Real, Between(1e-6, 1e6)] = Field(
-        1.0, description="Spatial scale of the take."
-    )
-    time_scale: Annotated[Real, Between(1e-3, 1e3)] = Field(
-        1.0, description="Playback speed of the take."
-    )
-
-    @field_validator("time_shift")
-    @classmethod
-    def _removed(cls, value: float | None) -> None:
-        if value is not None:
-            raise ValueError(
-                "time_shift is no longer read (its sign was read two ways); a time_shift "
-                "s > 0 held the first frame for s seconds: write `delay: s`; s < 0 started "
-                "-s x time_scale seconds into the take: write `start_at: <that>`"
-            )
-        return None
-
-
-class _Motion(_Strict):
-    offsets: dict[str, Vector3] = Field(
-        {}, description="Region id -> offset from the moving point, m (default 0)."
-    )
-
-
-class StaticMotionSpec(_Motion):
-    type: Literal["static"]
-    position: Vector3 = Field(description="m, world.")
-
-
-class ApproachMotionSpec(_Motion):
-    type: Literal["approach_retreat"]
-    start: Vector3
-    end: Vector3
-    t_start: Seconds = 0.0
-    t_move: Annotated[Real, Between(1e-3, 1e5, "s")] = 1.0
-    t_hold: Seconds = 1.0
-    repeat: bool = False
-    t_pause: Seconds | None = Field(
-        None, description="With `repeat`: rest at `start` between approaches, s; null = t_hold."
-    )
-
-
-class PeriodicMotionSpec(_Motion):
-    type: Literal["periodic"]
-    center: Vector3
-    amplitude: Vector3
-    period: Annotated[Real, Between(1e-2, 1e5, "s")] = Field(description="s.")
-    phase: Annotated[Real, Between(-1e3, 1e3, "rad")] = Field(0.0, description="rad.")
-
-
-class RandomReachingSpec(_Motion):
-    type: Literal["random_reaching"]
-    box_min: Vector3
-    box_max: Vector3
-    v_max: Speed = Field(2.0, description="m/s (ISO 13855 reaching speed).")
-    a_max: Annotated[Real, Between(1e-2, 1e3, "m/s^2")] | None = Field(
-        None, description="m/s^2; null = the module default."
-    )
-    seed: Seed | None = Field(None, description=f"0 to {MAX_SEED}; null = sim.seed.")
-
-
-class _Recorded(_Strict):
-    file: str = Field(description="Path relative to the cell file.")
-    placement: PlacementSpec = PlacementSpec()
-    max_gap: Annotated[Real, Between(0.0, 3600.0, "s")] = Field(
-        0.1, description="Longer gaps are flagged, s."
-    )
-    beyond_end: Literal["hold", "loop"] = "hold"
-
-
-class ViconMotionSpec(_Recorded):
-    type: Literal["vicon_csv"]
-    segments: dict[str, str] = Field(min_length=1, description="Region id -> Vicon segment.")
-
-
-class BvhMotionSpec(_Recorded):
-    type: Literal["bvh"]
-    segments: dict[str, str] = Field(min_length=1, description="Region id -> BVH joint.")
-    unit: Literal["m", "cm", "mm"] = "cm"
-    euler: Literal["intrinsic", "extrinsic"] = Field(
-        "intrinsic", description="How the rotation channels compose (standard BVH: intrinsic)."
-    )
-    rotation_order: str | None = Field(
-        None, description="Override of the channel order, e.g. ZXY; null = as declared."
-    )
-    up_axis: Literal["y", "z"] = Field(
-        "y",
-        description="Vertical axis of the file: y (the BVH convention; turned Z-up) or z.",
-    )
-
-
-class C3dMotionSpec(_Recorded):
-    type: Literal["c3d"]
-    segments: dict[str, str | Annotated[list[str], Field(min_length=1)]] = Field(
-        min_length=1,
-        description="Region id -> marker label, or a list of labels (their centroid, a "
-        "virtual marker).",
-    )
-    unit: Literal["m", "cm", "mm"] | None = Field(
-        None, description="Length unit; null = the file's POINT:UNITS."
-    )
-
-
-class CsvMotionSpec(_Recorded):
-    type: Literal["csv"]
-    columns: dict[str, Annotated[list[str], Field(min_length=3, max_length=3)]] = Field(
-        min_length=1, description="Region id -> [x, y, z] column names."
-    )
-    time_column: str | None = None
-    rate_hz: Annotated[Real, Between(1e-2, 1e5, "Hz")] | None = None
-    unit: Literal["m", "cm", "mm"] = "m"
-
-
-MotionSpec = Annotated[
-    StaticMotionSpec
-    | ApproachMotionSpec
-    | PeriodicMotionSpec
-    | RandomReachingSpec
-    | ViconMotionSpec
-    | BvhMotionSpec
-    | C3dMotionSpec
-    | CsvMotionSpec,
-    Field(discriminator="type"),
-]
-
-
-class HumanSpec(_Strict):
-    regions: list[HumanRegionSpec] = Field(min_length=1)
-    motion: MotionSpec | None = None
-    sensing: SensingSpec = SensingSpec()
-    # The human motion bound of the closed-loop certificate (isocert.jobs.certify_brake).
-    max_speed: Speed = Field(
-        2.0,
-        description="Bound on the person's approach speed, m/s, for `isocert certify`. Default "
-        "ISO 13855:2010 K = 2000 mm/s (hand and arm approach); 1.6 m/s is its walking speed.",
-    )
-    max_acceleration: Annotated[Real, Between(1e-3, 1e3, "m/s^2")] = Field(
-        10.0,
-        description="Bound on the person's acceleration, m/s^2, for `isocert certify` and the "
-        "controller's sensing bound (human.sensing.bound). No "
-        "standard gives one; default: a fast minimum-jerk reach (Flash & Hogan 1985, J. "
-        "Neurosci. 5:1688), 0.4 m in 0.5 s, peaks at 9.2 m/s^2.",
-    )
-
-    @field_validator("regions")
-    @classmethod
-    def _unique_ids(cls, regions: list[HumanRegionSpec]) -> list[HumanRegionSpec]:
-        ids = [r.id for r in regions]
-        duplicates = sorted({i for i in ids if ids.count(i) > 1})
-        if duplicates:
-            raise ValueError(f"region ids must be unique; repeated: {', '.join(duplicates)}")
-        return regions
 
 
 MethodName = Literal["nominal", "pfl_conservative", "pfl_scaled", "ssm", "ssm_stop", "zcbf"]
