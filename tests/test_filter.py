@@ -107,7 +107,13 @@ def test_state_outside_the_covering_brakes_along_u_s(cell: Cell, cache: Covering
     lb, ub = safety.boxes(q, qdot)
     u_s = (kin.position[0] - human) / np.linalg.norm(kin.position[0] - human)
     uJ = u_s @ kin.jacobian[0]
-    expected = np.where(uJ > 0, ub, lb)
+    # Joints that move the tool along u_s go to the box corner of braking; joints that
+    # cannot (|u_s^T J_j| ~ 0: all but the two vertical axes, shoulder pan and wrist 2, move
+    # the tool only in the x-z plane here) are braked to rest instead of slammed to a box
+    # corner by the sign of rounding noise.
+    helps = np.abs(uJ) > 1e-3 * np.abs(uJ).max()
+    assert list(np.flatnonzero(helps)) == [0, 4]
+    expected = np.where(helps, np.where(uJ > 0, ub, lb), np.clip(-qdot / 0.002, lb, ub))
     np.testing.assert_array_equal(result.qddot, expected)
     assert u_s @ (kin.jacobian[0] @ result.qddot) > 0  # accelerates away from the person
 

@@ -334,7 +334,8 @@ def rows_kernel(
     """Barrier, rows, hazards and the QP rows of one active step (``SafetyFilter.step``).
 
     store (K, 4, m): normalised D, a, V, b per slot; ha (R, 3) human accelerations; cfg:
-    gamma, dt. Outputs: fl[1] inside, fl[2] enforced; out (3, P) h, u_a_h, centripetal;
+    gamma, dt, and the contact release (zcbf.release_speed): time, minimum, maximum speed.
+    Outputs: fl[1] inside, fl[2] enforced; out (3, P) h, u_a_h, centripetal;
     lower_all (P,), phi_all (P, n) the full rows (INACTIVE where unused); qp_C[:k] and
     qp_lower[n:n + k] the k rows with a lower bound > INACTIVE, qp_upper[n:n + k] = 1e30.
 
@@ -344,6 +345,7 @@ def rows_kernel(
     P, n = uJ.shape
     m = store.shape[2]
     gamma, dt = cfg[0], cfg[1]
+    release_s, release_lo, release_hi = cfg[2], cfg[3], cfg[4]
     outside = False
     any_hazard = False
     best_h, best_h_p = math.inf, 0
@@ -393,7 +395,8 @@ def rows_kernel(
         if separating:
             for j in range(n):
                 phi_all[p, j] = uJ[p, j]
-            lower = -v / dt - (ss[0, p] - u_a_h + centripetal)
+            v_sep = min(max(-d / release_s, release_lo), release_hi)
+            lower = (v_sep - v) / dt - (ss[0, p] - u_a_h + centripetal)
         else:
             for j in range(n):
                 phi_all[p, j] = wv * uJ[p, j]

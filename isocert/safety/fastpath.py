@@ -36,7 +36,12 @@ from numpy.typing import NDArray
 from isocert.safety import covering as _cov
 from isocert.safety import fastkernels as fk
 from isocert.safety.qp import DaqpBackend, QpProblem
-from isocert.safety.zcbf import PairGeometry
+from isocert.safety.zcbf import (
+    CONTACT_RELEASE_MAX_M_S,
+    CONTACT_RELEASE_MIN_M_S,
+    CONTACT_RELEASE_S,
+    PairGeometry,
+)
 
 if TYPE_CHECKING:
     from isocert.model.robot import PointKinematics
@@ -86,7 +91,9 @@ class FastFilter:
                 s.lam,
             ]
         )
-        self.rcfg = np.array([s.gamma, s.dt])
+        self.rcfg = np.array(
+            [s.gamma, s.dt, CONTACT_RELEASE_S, CONTACT_RELEASE_MIN_M_S, CONTACT_RELEASE_MAX_M_S]
+        )
         self.gcfg = np.concatenate(
             [[s.dt, self.cfg[2], s.v_star, 1.0 if s.discrete_guard else 0.0], self.v_pfl]
         )

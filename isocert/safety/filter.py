@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from isocert.errors import ModelError
 from isocert.model.robot import PointKinematics
+from isocert.safety.brake import brake_acceleration
 from isocert.safety.covering import Covering, CoveringCache
 from isocert.safety.qp import INACTIVE, QpBackend, QpProblem, QpSolution
 from isocert.safety.safeset import Braking, Kind, SafeSetParams, make_safe_set
@@ -42,6 +43,7 @@ from isocert.safety.zcbf import (
     cbf_rows,
     pair_geometry,
     relative_acceleration,
+    release_speed,
 )
 
 if TYPE_CHECKING:
@@ -148,6 +150,7 @@ class SafetyFilter:
         self.settings = settings
         self.cache = cache if cache is not None else CoveringCache(settings.ellipses)
         self._previous_infeasible = False
+        self._last_qdot = np.zeros(len(self.qdot_max))
         self.solver_errors: list[str] = []  # messages of solver exceptions (each step braked)
         # The coverings of the last active step (hot path "numpy" only).
         self.coverings: list[Covering | None] = [None] * len(pairs.radius)
@@ -213,6 +216,7 @@ class SafetyFilter:
         arrays are (R, 3) per region (m, m/s, m/s^2) as the controller estimates them.
         Hot path "fast" runs the compiled step (``isocert.safety.fastpath``), which hands the rare
         cases it does not compile back to the reference below."""
+        self._last_qdot = qdot  # the fallback brakes idle joints to rest (brake_acceleration)
         if self._fast is not None:
             result = self._fast.step(
                 kin, q, qdot, task_point, xdd_des,
@@ -237,6 +241,7 @@ class SafetyFilter:
     ) -> FilterResult:
         """``step`` in NumPy: the reference implementation (hot path "numpy")."""
         s, pr = self.settings, self.pairs
+        self._last_qdot = qdot
         lb, ub = self.boxes(q, qdot)
         J_task = kin.jacobian[task_point]
         problem_base = (J_task, xdd_des - kin.drift[task_point])
@@ -279,8 +284,9 @@ class SafetyFilter:
         v_up = np.array([params.v_up for params in sets])
         beyond = active & (geo.v > v_up) & (geo.d > 0.0) & ~geo.degenerate
         enforced = active & ~beyond
-        # In contact and already separating: keep the task going, but never push again (the
-        # row v_rel(next step) >= 0). In contact and approaching: brake.
+        # In contact and already separating: keep the task going, but never push again and
+        # leave the contact (the row v_rel(next step) >= v_sep > 0, zcbf.release_speed).
+        # In contact and approaching: brake.
         touching = active & (geo.d <= 0.0) & ~geo.degenerate
         separating = touching & (geo.v >= 0.0)
         hazard = enforced & (
@@ -293,7 +299,8 @@ class SafetyFilter:
         if separating.any():
             phi = np.where(separating[:, None], uJ, rows.phi)
             drift_rel = relative_acceleration(geo, u_drift, u_a_h)
-            lower = np.where(separating, -geo.v / s.dt - drift_rel, lower)
+            v_sep = release_speed(geo.d)
+            lower = np.where(separating, (v_sep - geo.v) / s.dt - drift_rel, lower)
         common = dict(
             d=geo.d,
             v_rel=geo.v,
@@ -369,9 +376,16 @@ class SafetyFilter:
         status: str,
         common: dict[str, object],
     ) -> FilterResult:
-        """Maximum braking along u_s of ``pair`` within the boxes (docs/method.md section 6)."""
+        """Maximum braking within the boxes along every pair at risk (``brake_acceleration``):
+        ``pair`` (the one that triggered it) and every other active pair that is approaching
+        or in contact (docs/method.md section 6)."""
+        d = np.asarray(common["d"], dtype=np.float64)
+        v = np.asarray(common["v_rel"], dtype=np.float64)
+        active = np.asarray(common["active"], dtype=np.bool_)
+        at_risk = active & ((v < 0.0) | (d <= 0.0))
+        at_risk[pair] = True
         return FilterResult(
-            qddot=np.where(uJ[pair] > 0.0, ub, lb),
+            qddot=brake_acceleration(uJ, d, at_risk, self._last_qdot, lb, ub, self.settings.dt),
             slack=np.zeros(uJ.shape[0]),
             fallback=True,
             fallback_pair=pair,

@@ -26,6 +26,22 @@ FloatArray = NDArray[np.float64]
 #: Centre distances below this [m] leave the direction u_s undefined: treated as contact.
 RHO_MIN = 1e-6
 
+#: Release from contact (docs/method.md section 6). A pair in contact and separating must
+#: separate at least at v_sep = clip(-d / CONTACT_RELEASE_S, CONTACT_RELEASE_MIN_M_S,
+#: CONTACT_RELEASE_MAX_M_S) [m/s] on the next step: with a row v_rel >= 0 alone the robot
+#: may ride along with a person who pushes into it (v_rel = 0, d < 0 for as long as the
+#: person pushes), which is sustained (quasi-static) contact. At v_sep a penetration |d|
+#: ends within CONTACT_RELEASE_S (0.05 s, half the 0.1 s sustained-contact threshold).
+CONTACT_RELEASE_S = 0.05
+CONTACT_RELEASE_MIN_M_S = 0.05
+CONTACT_RELEASE_MAX_M_S = 0.5
+
+
+def release_speed(d: FloatArray) -> FloatArray:
+    """Separation speed [m/s] (P,) demanded of a pair in contact at surface distance d [m]
+    (P,) <= 0 (``CONTACT_RELEASE_S``)."""
+    return np.clip(-d / CONTACT_RELEASE_S, CONTACT_RELEASE_MIN_M_S, CONTACT_RELEASE_MAX_M_S)
+
 
 @dataclass(frozen=True, slots=True)
 class PairGeometry:
