@@ -6,8 +6,28 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from isocert.methods.base import MethodRun, Outcome, PlainRun, contact_clause, cycle_clause
-from isocert.sim.control import Reference
+import numpy as np
+from numpy.typing import NDArray
+
+from isocert.methods.base import (
+    MethodRun,
+    Outcome,
+    StepState,
+    contact_clause,
+    cycle_clause,
+    param,
+)
+from isocert.sim.control import Reference, RefState
+
+FloatArray = NDArray[np.float64]
+
+#: The reference clock waits for a robot the filter holds back: it runs at rate 1 while the
+#: task point is within LAG_START_M of its reference, slows linearly beyond, and stops at
+#: LAG_STOP_M [m]. Without it the reference runs on while the filter holds the robot back
+#: beside a person, and the robot, released, cuts across to where the reference has gone,
+#: skipping the waypoints in between (the task is then not done: cycle not completed).
+LAG_START_M = 0.03
+LAG_STOP_M = 0.08
 
 
 @dataclass(frozen=True)
@@ -21,10 +41,13 @@ class Zcbf:
         return reference.duration_s
 
     def start(self, reference: Reference, steps: int) -> MethodRun:
-        return PlainRun(reference)
+        return WaitingRun(reference, steps)
 
     def settings(self) -> Mapping[str, Any]:
-        return {}
+        return {
+            "lag_start": param(LAG_START_M, "m", "isocert default: the clock slows beyond"),
+            "lag_stop": param(LAG_STOP_M, "m", "isocert default: the clock stops at"),
+        }
 
     def explain(self, outcome: Outcome) -> str:
         log = outcome.log
@@ -43,3 +66,28 @@ class Zcbf:
                 f"({-robot:.2f} m/s), which no robot-side filter can prevent"
             )
         return text + "."
+
+
+class WaitingRun:
+    """The task as planned, its clock slowed while the robot lags its reference
+    (``LAG_START_M``, ``LAG_STOP_M``); qddot unchanged. Logs ``zcbf.rate`` (T,)."""
+
+    def __init__(self, reference: Reference, steps: int) -> None:
+        self._reference = reference
+        self._rate = np.ones(steps)
+
+    def reference(self, step: StepState) -> tuple[RefState, float]:
+        r = self._reference.sample(step.clock)
+        lag = float(np.linalg.norm(step.kin.position[step.task_point] - r.position))
+        s = min(1.0, max(0.0, (LAG_STOP_M - lag) / (LAG_STOP_M - LAG_START_M)))
+        if step.k < self._rate.shape[0]:
+            self._rate[step.k] = s
+        if s >= 1.0:
+            return r, 1.0
+        return RefState(r.position, r.velocity * s, r.acceleration * (s * s)), s
+
+    def command(self, step: StepState, qddot: FloatArray) -> tuple[FloatArray, bool]:
+        return qddot, False
+
+    def series(self, steps: int) -> dict[str, FloatArray]:
+        return {"zcbf.rate": self._rate[:steps].copy()}
