@@ -93,7 +93,8 @@ def cell_takes(cell: Cell) -> tuple[Take, ...]:
     return (
         Take(
             file=(cell.path.parent / m.file).resolve(),
-            segments=dict(m.segments),
+            # chain regions (isocert.human.chains) have no single segment: not sampled here
+            segments={k: v for k, v in m.segments.items() if isinstance(v, str)},
             rotation_rpy_deg=(float(rpy[0]), float(rpy[1]), float(rpy[2])),
             max_gap=m.max_gap,
         ),

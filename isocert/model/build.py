@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from isocert.errors import CellError, ModelError, UrdfError
 from isocert.model.cell import SAFE_NAME_RULE, CellSpec, is_safe_name, parse_cell, read_yaml
+from isocert.model.cell_human import region_chains
 from isocert.model.regions import (
     ISO_ROBOT_MASS_SOURCE,
     RegionLimits,
@@ -185,7 +186,11 @@ def load_cell(path: Path | str) -> Cell:
         area_source = (
             f"robot.control_points[{j}].contact_area ({frame}), the smallest of {len(given)} given"
         )
-    regions = []
+    try:
+        chains = region_chains(spec.human)
+    except ValueError as exc:
+        raise CellError(file, "human.motion", str(exc)) from None
+    regions: list[HumanRegion] = []
     for i, hr in enumerate(spec.human.regions):
         if hr.region is not None:
             try:
@@ -220,7 +225,14 @@ def load_cell(path: Path | str) -> Cell:
             )
         except ModelError as exc:
             raise CellError(file, f"human.regions[{i}].limits", str(exc)) from None
-        regions.append(HumanRegion(limits, hr.radius))
+        if hr.id in chains:  # a chain of spheres: one region per sphere, the same limits
+            regions.extend(
+                HumanRegion(replace(limits, id=f"{hr.id}.s{k}"), hr.radius)
+                for k in range(chains[hr.id][1])
+            )
+        else:
+            regions.append(HumanRegion(limits, hr.radius))
+    _check_region_names(file, spec, regions)
     return Cell(
         spec=spec,
         path=path,
@@ -244,6 +256,34 @@ def load_cell(path: Path | str) -> Cell:
 #: The link's geometry is still in the geometric contact checks.
 FIXED_SPHERE_JACOBIAN = 1e-6
 FIXED_SPHERE_CONFIGS = 32
+
+
+def _check_region_names(file: str, spec: CellSpec, regions: list[HumanRegion]) -> None:
+    """Sphere ids of chains (``<id>.s<k>``) must be safe names and clash with no region id;
+    every chain must name a region of the cell."""
+    ids = [r.id for r in regions]
+    for rid in ids:
+        if not is_safe_name(rid):
+            raise CellError(file, "human.regions", f"region id {rid!r}: {SAFE_NAME_RULE}")
+    repeated = sorted({i for i in ids if ids.count(i) > 1})
+    if repeated:
+        raise CellError(
+            file, "human.regions", f"unique region ids (with chain spheres <id>.s<k>); repeated: "
+            f"{', '.join(repeated)}",
+        )  # fmt: skip
+    declared = {r.id for r in spec.human.regions}
+    m = spec.human.motion
+    if m is None or not hasattr(m, "offsets"):
+        return  # recorded motions: scenario.motion_source names a region without a segment
+    for key in ("segments", "offsets"):
+        unknown = sorted(set(getattr(m, key)) - declared)
+        if unknown:
+            raise CellError(
+                file,
+                f"human.motion.{key}",
+                f"region ids of human.regions ({', '.join(sorted(declared))}); "
+                f"unknown: {', '.join(unknown)}",
+            )
 
 
 def _auto_points(

@@ -464,6 +464,21 @@ def _nearest_key(loc: Sequence[str | int], data: Any) -> str | None:
     return close[0] if close else None
 
 
+def _most_specific(errors: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+    """The error to report: the first, unless it only says a value of a union is not of its
+    first type (``str``) while another branch at the same key refused it for a reason (a
+    chain `{along: ..., count: 1}` is no string, but the count is what is wrong)."""
+    first = errors[0]
+    if not str(first["type"]).endswith("_type") or len(first["loc"]) < 2:
+        return first
+    prefix = tuple(first["loc"][:-1])
+    for e in errors[1:]:
+        loc = tuple(e["loc"])
+        if loc[: len(prefix)] == prefix and not str(e["type"]).endswith("_type"):
+            return e
+    return first
+
+
 def parse_cell(data: Any, file: str) -> CellSpec:
     """Validate already-parsed YAML data against the schema; ``file`` names it in errors."""
     if not isinstance(data, dict):
@@ -476,7 +491,7 @@ def parse_cell(data: Any, file: str) -> CellSpec:
         spec = CellSpec.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors()
-        path, expected = _describe(errors[0], data)
+        path, expected = _describe(_most_specific(errors), data)
         more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
         raise CellError(file, path, expected + more) from None
     bad = check_strings(data)

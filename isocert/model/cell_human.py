@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+import math
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
+from isocert.model.body_presets import expand_body
 from isocert.model.cell_types import (
     MAX_SEED,
     SAFE_NAME_RULE,
@@ -59,6 +61,60 @@ class HumanRegionSpec(_Strict):
         "acceptable here, e.g. a risk assessment or measurement reference; printed in the "
         "report. Required by --strict for such limits.",
     )
+
+
+#: Most spheres in one chain region (each becomes a region of its own in the pairs).
+MAX_CHAIN_SPHERES = 50
+#: Spheres of a recorded chain with neither `count` nor `spacing` (its length varies).
+DEFAULT_CHAIN_COUNT = 3
+
+SegmentName = Annotated[str, Field(min_length=1, max_length=200)]
+ChainCount = Annotated[int, Field(strict=True, ge=2, le=MAX_CHAIN_SPHERES)]
+
+
+class ChainSpec(_Strict):
+    """A body segment covered by a chain of spheres of the region's radius, centres evenly
+    spaced from the first end to the second (both ends included). Each sphere is a region of
+    its own in the pairs and the checks, named ``<region id>.s<k>`` (k = 0 at ``along[0]``),
+    with the region's limits."""
+
+    along: (
+        Annotated[list[SegmentName], Field(min_length=2, max_length=2)]
+        | Annotated[list[Vector3], Field(min_length=2, max_length=2)]
+    ) = Field(
+        description="The segment's two ends: two segment (joint, marker) names of a recorded "
+        "take, or two offsets from the moving point of a synthetic motion, m."
+    )
+    count: ChainCount | None = Field(
+        None,
+        description=f"Number of spheres, 2 to {MAX_CHAIN_SPHERES}; null = from `spacing`, "
+        f"else {DEFAULT_CHAIN_COUNT} on a recorded take and spacing = the region's radius on "
+        "a synthetic one.",
+    )
+    spacing: Annotated[Real, Between(1e-3, 2.0, "m")] | None = Field(
+        None,
+        description="Largest distance between neighbouring centres, m (synthetic motions: "
+        "the segment's length is fixed); a chain of radius r spaced s contains the cylinder "
+        "of radius sqrt(r^2 - (s/2)^2) about the segment.",
+    )
+
+    @model_validator(mode="after")
+    def _count_or_spacing(self) -> ChainSpec:
+        if self.count is not None and self.spacing is not None:
+            raise ValueError("`count` or `spacing`, not both")
+        return self
+
+    @property
+    def named(self) -> bool:
+        """True if ``along`` names two segments of a take (else: two offsets, m)."""
+        return isinstance(self.along[0], str)
+
+
+#: A recorded region's source: one segment, or a chain along two segments (``[A, B]`` is
+#: ``{along: [A, B]}``).
+RecordedSegment = (
+    SegmentName | Annotated[list[SegmentName], Field(min_length=2, max_length=2)] | ChainSpec
+)
 
 
 class SensingSpec(_Strict):
@@ -124,6 +180,23 @@ class _Motion(_Strict):
     offsets: dict[str, Vector3] = Field(
         {}, description="Region id -> offset from the moving point, m (default 0)."
     )
+    segments: dict[str, ChainSpec] = Field(
+        {},
+        description="Region id -> a rigid segment moving with the point: {along: [offset, "
+        "offset], count | spacing}, covered by a chain of spheres.",
+    )
+
+    @model_validator(mode="after")
+    def _offset_chains(self) -> _Motion:
+        for rid, chain in self.segments.items():
+            if chain.named:
+                raise ValueError(
+                    f"segments.{rid}.along: two offsets [x, y, z] (m) from the moving point "
+                    "for a synthetic motion, not segment names"
+                )
+            if rid in self.offsets:
+                raise ValueError(f"region {rid!r} in both `offsets` and `segments`")
+        return self
 
 
 class StaticMotionSpec(_Motion):
@@ -172,14 +245,44 @@ class _Recorded(_Strict):
     beyond_end: Literal["hold", "loop"] = "hold"
 
 
+def _named_chains(segments: dict[str, object]) -> None:
+    for rid, value in segments.items():
+        if isinstance(value, ChainSpec) and not value.named:
+            raise ValueError(f"segments.{rid}.along: two segment names of the take")
+        if isinstance(value, ChainSpec) and value.spacing is not None:
+            raise ValueError(
+                f"segments.{rid}.spacing: a recorded segment's length changes over the take; "
+                "give `count` instead"
+            )
+
+
 class ViconMotionSpec(_Recorded):
     type: Literal["vicon_csv"]
-    segments: dict[str, str] = Field(min_length=1, description="Region id -> Vicon segment.")
+    segments: dict[str, RecordedSegment] = Field(
+        min_length=1,
+        description="Region id -> Vicon segment, or a chain of spheres between two segments "
+        "([A, B] or {along: [A, B], count: N}).",
+    )
+
+    @model_validator(mode="after")
+    def _chains(self) -> ViconMotionSpec:
+        _named_chains(dict(self.segments))
+        return self
 
 
 class BvhMotionSpec(_Recorded):
     type: Literal["bvh"]
-    segments: dict[str, str] = Field(min_length=1, description="Region id -> BVH joint.")
+    segments: dict[str, RecordedSegment] = Field(
+        min_length=1,
+        description="Region id -> BVH joint, or a chain of spheres between two joints "
+        "([A, B] or {along: [A, B], count: N}).",
+    )
+
+    @model_validator(mode="after")
+    def _chains(self) -> BvhMotionSpec:
+        _named_chains(dict(self.segments))
+        return self
+
     unit: Literal["m", "cm", "mm"] = "cm"
     euler: Literal["intrinsic", "extrinsic"] = Field(
         "intrinsic", description="How the rotation channels compose (standard BVH: intrinsic)."
@@ -195,24 +298,77 @@ class BvhMotionSpec(_Recorded):
 
 class C3dMotionSpec(_Recorded):
     type: Literal["c3d"]
-    segments: dict[str, str | Annotated[list[str], Field(min_length=1)]] = Field(
+    segments: dict[str, str | Annotated[list[str], Field(min_length=1)] | ChainSpec] = Field(
         min_length=1,
-        description="Region id -> marker label, or a list of labels (their centroid, a "
-        "virtual marker).",
+        description="Region id -> marker label, a list of labels (their centroid, a "
+        "virtual marker), or a chain of spheres {along: [A, B], count: N}.",
     )
+
+    @model_validator(mode="after")
+    def _chains(self) -> C3dMotionSpec:
+        _named_chains(dict(self.segments))
+        return self
+
     unit: Literal["m", "cm", "mm"] | None = Field(
         None, description="Length unit; null = the file's POINT:UNITS."
     )
 
 
 class CsvMotionSpec(_Recorded):
+    """One CSV file with x, y, z columns per region (``file`` + ``columns``), or one file
+    per body segment (``files`` + ``segments``, KTH style: x, y, z and quaternion columns;
+    the quaternion is not needed for the spheres and is not read)."""
+
     type: Literal["csv"]
-    columns: dict[str, Annotated[list[str], Field(min_length=3, max_length=3)]] = Field(
-        min_length=1, description="Region id -> [x, y, z] column names."
+    file: str | None = Field(  # type: ignore[assignment]
+        None, description="One CSV file holding every region's columns (with `columns`)."
+    )
+    files: dict[SegmentName, str] | None = Field(
+        None,
+        min_length=1,
+        description="Segment name -> CSV file (one per body segment), relative to the cell "
+        "file; with `segments`.",
+    )
+    columns: dict[str, Annotated[list[str], Field(min_length=3, max_length=3)]] | None = Field(
+        None, min_length=1, description="With `file`: region id -> [x, y, z] column names."
+    )
+    position_columns: Annotated[list[str], Field(min_length=3, max_length=3)] = Field(
+        ["x", "y", "z"], description="With `files`: the [x, y, z] column names of every file."
+    )
+    segments: dict[str, RecordedSegment] | None = Field(
+        None,
+        min_length=1,
+        description="With `files`: region id -> segment (a key of `files`), or a chain "
+        "between two segments.",
     )
     time_column: str | None = None
     rate_hz: Annotated[Real, Between(1e-2, 1e5, "Hz")] | None = None
     unit: Literal["m", "cm", "mm"] = "m"
+
+    @model_validator(mode="after")
+    def _one_layout(self) -> CsvMotionSpec:
+        if (self.file is None) == (self.files is None):
+            raise ValueError("`file` (with `columns`) or `files` (with `segments`), not both")
+        if self.file is not None and (self.columns is None or self.segments is not None):
+            raise ValueError("`file` needs `columns` (region id -> [x, y, z]), not `segments`")
+        if self.files is not None:
+            if self.segments is None or self.columns is not None:
+                raise ValueError("`files` needs `segments` (region id -> segment), not `columns`")
+            _named_chains(dict(self.segments))
+            known = set(self.files)
+            for rid, value in self.segments.items():
+                names = (
+                    [value] if isinstance(value, str)
+                    else list(value) if isinstance(value, list)
+                    else [str(n) for n in value.along]
+                )  # fmt: skip
+                unknown = [n for n in names if n not in known]
+                if unknown:
+                    raise ValueError(
+                        f"segments.{rid}: segments named in `files` ({', '.join(sorted(known))});"
+                        f" unknown: {', '.join(unknown)}"
+                    )
+        return self
 
 
 MotionSpec = Annotated[
@@ -229,6 +385,12 @@ MotionSpec = Annotated[
 
 
 class HumanSpec(_Strict):
+    body: Literal["upper_body"] | None = Field(
+        None,
+        description="A preset that writes `regions` and `motion.segments` for a Vicon CSV or "
+        "BVH take: hands, lower and upper arms (chains of spheres), chest, head "
+        "(isocert.model.body_presets).",
+    )
     regions: list[HumanRegionSpec] = Field(min_length=1)
     motion: MotionSpec | None = None
     sensing: SensingSpec = SensingSpec()
@@ -246,6 +408,11 @@ class HumanSpec(_Strict):
         "Neurosci. 5:1688), 0.4 m in 0.5 s, peaks at 9.2 m/s^2.",
     )
 
+    @model_validator(mode="before")
+    @classmethod
+    def _body_preset(cls, data: Any) -> Any:
+        return expand_body(data) if isinstance(data, dict) else data
+
     @field_validator("regions")
     @classmethod
     def _unique_ids(cls, regions: list[HumanRegionSpec]) -> list[HumanRegionSpec]:
@@ -254,3 +421,46 @@ class HumanSpec(_Strict):
         if duplicates:
             raise ValueError(f"region ids must be unique; repeated: {', '.join(duplicates)}")
         return regions
+
+
+def _chain_of(motion: object, value: object) -> ChainSpec | None:
+    """The chain a ``segments`` value of ``motion`` describes, or None (one segment, or a
+    C3D centroid list)."""
+    if isinstance(value, ChainSpec):
+        return value
+    if isinstance(value, list) and not isinstance(motion, C3dMotionSpec):
+        return ChainSpec(along=[str(value[0]), str(value[1])])
+    return None
+
+
+def region_chains(human: HumanSpec) -> dict[str, tuple[ChainSpec, int]]:
+    """Region id -> (its chain, the number of spheres) for every region the motion covers
+    with a chain of spheres (``ChainSpec``); other regions are absent. The count is the
+    chain's ``count``; else, on a synthetic motion, the fewest spheres spaced at most
+    ``spacing`` (default: the region's radius) along the segment; else DEFAULT_CHAIN_COUNT."""
+    m = human.motion
+    if m is None:
+        return {}
+    radius = {r.id: r.radius for r in human.regions}
+    raw = getattr(m, "segments", None) or {}
+    out: dict[str, tuple[ChainSpec, int]] = {}
+    for rid, value in raw.items():
+        chain = _chain_of(m, value)
+        if chain is None:
+            continue
+        if chain.count is not None:
+            count = chain.count
+        elif chain.named:
+            count = DEFAULT_CHAIN_COUNT
+        else:
+            a, b = (list(map(float, p)) for p in chain.along)  # type: ignore[arg-type]
+            length = sum((x - y) ** 2 for x, y in zip(a, b, strict=True)) ** 0.5
+            spacing = chain.spacing or radius.get(rid, 0.05)
+            count = max(2, math.ceil(length / spacing - 1e-9) + 1)
+            if count > MAX_CHAIN_SPHERES:
+                raise ValueError(
+                    f"segments.{rid}: a {length:.3f} m segment at spacing {spacing:g} m needs "
+                    f"{count} spheres, more than {MAX_CHAIN_SPHERES}; give a larger spacing"
+                )
+        out[rid] = (chain, count)
+    return out

@@ -6,7 +6,7 @@ and coverings does not need a task or a human motion.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +31,12 @@ from isocert.human import (
     static,
 )
 from isocert.human.c3d import add_virtual_markers, read_c3d
+from isocert.human.chains import (
+    add_chain_segments,
+    chain_offsets,
+    read_segment_files,
+    sphere_id,
+)
 from isocert.human.plausibility import ImplausibleTakeError
 from isocert.human.synthetic import REACHING_ACCELERATION_MPS2
 from isocert.methods import Method, NotApplicableError, make_method
@@ -45,6 +51,7 @@ from isocert.model.cell import (
     StaticMotionSpec,
     ViconMotionSpec,
 )
+from isocert.model.cell_human import ChainSpec, region_chains
 from isocert.safety.covering import CoveringCache
 from isocert.safety.filter import FilterSettings, PairSpec, SafetyFilter
 from isocert.safety.qp import make_backend
@@ -135,13 +142,17 @@ def motion_source(cell: Cell, seed: int) -> MotionSource:
     base = cell.path.parent
     try:
         if isinstance(m, ViconMotionSpec | BvhMotionSpec | CsvMotionSpec | C3dMotionSpec):
-            return _recorded(m, base, ids)
+            return _recorded(m, base, ids, region_chains(human))
         unknown = sorted(set(m.offsets) - set(ids))
         if unknown:
             raise CellError(
                 file, "human.motion.offsets", f"region ids of the cell ({ids}); unknown {unknown}"
             )
         points = {i: m.offsets.get(i, [0.0, 0.0, 0.0]) for i in ids}
+        for rid, (chain, count) in region_chains(human).items():  # rigid segments
+            start, end = chain.along
+            for k, offset in enumerate(chain_offsets(start, end, count)):  # type: ignore[arg-type]
+                points[sphere_id(rid, k)] = list(offset)
         if isinstance(m, StaticMotionSpec):
             return static(m.position, points=points)
         if isinstance(m, ApproachMotionSpec):
@@ -166,13 +177,19 @@ def motion_source(cell: Cell, seed: int) -> MotionSource:
 RecordedSpec = ViconMotionSpec | BvhMotionSpec | CsvMotionSpec | C3dMotionSpec
 
 
-def recorded_take(m: RecordedSpec, base: Path) -> tuple[RecordedTake, dict[str, str]]:
+def recorded_take(
+    m: RecordedSpec, base: Path, chain_spheres: Mapping[str, tuple[ChainSpec, int]] | None = None
+) -> tuple[RecordedTake, dict[str, str]]:
     """The take a recorded-motion section reads (file relative to ``base``), and its region
-    id -> segment mapping (C3D marker lists become virtual markers named ``A+B``)."""
-    path = (base / m.file).resolve()
+    id -> segment mapping (C3D marker lists become virtual markers named ``A+B``; a chain
+    region of ``chain_spheres`` (``region_chains``) becomes one virtual segment per sphere,
+    mapped from the sphere ids ``<id>.s<k>``)."""
+    chain_spheres = chain_spheres or {}
+    path = (base / (m.file or "")).resolve()
     mapping: dict[str, str]
     if isinstance(m, ViconMotionSpec):
-        take, mapping = read_vicon_csv(path), dict(m.segments)
+        take = read_vicon_csv(path)
+        mapping = {k: v for k, v in m.segments.items() if isinstance(v, str)}
     elif isinstance(m, BvhMotionSpec):
         if "up_axis" not in m.model_fields_set and m.placement.rotation_rpy_deg[:2] != [0, 0]:
             raise ModelError(
@@ -187,20 +204,41 @@ def recorded_take(m: RecordedSpec, base: Path) -> tuple[RecordedTake, dict[str, 
             rotation_order=m.rotation_order,
             up_axis=m.up_axis,
         )
-        mapping = dict(m.segments)
+        mapping = {k: v for k, v in m.segments.items() if isinstance(v, str)}
     elif isinstance(m, C3dMotionSpec):
         take = read_c3d(path, unit=m.unit)
         virtual = {
             "+".join(v): v for v in m.segments.values() if isinstance(v, list) and len(v) > 1
         }
         take = add_virtual_markers(take, virtual) if virtual else take
-        mapping = {k: v if isinstance(v, str) else "+".join(v) for k, v in m.segments.items()}
+        mapping = {
+            k: v if isinstance(v, str) else "+".join(v)
+            for k, v in m.segments.items()
+            if not isinstance(v, ChainSpec)
+        }
+    elif m.files is not None:  # one file per segment (KTH style)
+        take = read_segment_files(
+            {seg: (base / f).resolve() for seg, f in m.files.items()},
+            columns=(m.position_columns[0], m.position_columns[1], m.position_columns[2]),
+            time_column=m.time_column,
+            rate_hz=m.rate_hz,
+            unit=m.unit,
+        )
+        mapping = {k: v for k, v in (m.segments or {}).items() if isinstance(v, str)}
     else:
-        cols = {k: (v[0], v[1], v[2]) for k, v in m.columns.items()}
+        columns = m.columns or {}
+        cols = {k: (v[0], v[1], v[2]) for k, v in columns.items()}
         take = read_generic_csv(
             path, columns=cols, time_column=m.time_column, rate_hz=m.rate_hz, unit=m.unit
         )
-        mapping = {k: k for k in m.columns}
+        mapping = {k: k for k in columns}
+    chains = {
+        rid: (str(chain.along[0]), str(chain.along[1]), count)
+        for rid, (chain, count) in chain_spheres.items()
+    }
+    if chains:  # a chain of spheres between two segments: one virtual segment per sphere
+        take, spheres = add_chain_segments(take, chains)
+        mapping = {k: v for k, v in mapping.items() if k not in chains} | spheres
     return take, mapping
 
 
@@ -217,8 +255,10 @@ def placement_of(m: RecordedSpec) -> Placement:
     )
 
 
-def _recorded(m: RecordedSpec, base: Path, ids: list[str]) -> MotionSource:
-    take, mapping = recorded_take(m, base)
+def _recorded(
+    m: RecordedSpec, base: Path, ids: list[str], chains: Mapping[str, tuple[ChainSpec, int]]
+) -> MotionSource:
+    take, mapping = recorded_take(m, base, chains)
     missing = sorted(set(ids) - set(mapping))
     if missing:
         raise ModelError(f"every region needs a tracked segment; no mapping for {missing}")
