@@ -1,14 +1,20 @@
-"""End to end: issue 11's crossing scenario, tool point only against ``control_points: auto``.
+"""End to end, issue 11's acceptance runs (ZCBF at gamma 15, whole horizon, PyBullet):
 
-An arm crosses the tool path at 0.35 m/s at the wrist links' height. Protecting tool0 alone,
-the links hit the arm above E_max; with every link's spheres in the filter, no link touches
-the arm, every sphere contact is within E_max and no pair leaves its safe set.
+- the crossing scenario (an arm crossing the tool path at 0.35 m/s at the wrist links'
+  height): with `tool0` only the links hit the arm above E_max and the run FAILs naming them;
+  with `control_points: auto` it PASSes: every contact (geometric included) within E_max,
+  none sustained, no pair outside its safe set, cycle completed;
+- a static hand beside the forearm's sweep with `auto`: no link enters the hand faster than
+  its v_PFL (the robot may stop: INCOMPLETE is acceptable, a contact above E_max is not);
+- the bundled whole-body paper cell PASSes (it FAILed on a sustained contact: the filter
+  held v_rel = 0 against a person pushing into the tool, riding along in contact).
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import yaml
 from typer.testing import CliRunner
@@ -16,43 +22,58 @@ from typer.testing import CliRunner
 from isocert.cli import app
 
 REPO = Path(__file__).resolve().parents[1]
-CELLS = REPO / "tests" / "data" / "cells"
 runner = CliRunner()
 
 
-def _run(tmp_path: Path, name: str) -> tuple[int, str, dict]:
-    data = yaml.safe_load((CELLS / f"{name}.yaml").read_text())
+def _run(tmp_path: Path, cell_file: Path, gamma: str = "15") -> tuple[int, str, dict[str, Any]]:
+    data = yaml.safe_load(cell_file.read_text())
     data["robot"]["urdf"] = str(REPO / "cells" / "robots" / "ur5.urdf")
-    data["sim"]["methods"] = ["zcbf"]
-    cell = tmp_path / f"{name}.yaml"
+    data.setdefault("sim", {})["methods"] = ["zcbf"]
+    cell = tmp_path / cell_file.name
     cell.write_text(yaml.safe_dump(data))
-    out = tmp_path / name
-    args = ["simulate", str(cell), "--gamma", "15", "--out", str(out), "--duration", "3.0"]
-    result = runner.invoke(app, args)
+    out = tmp_path / cell_file.stem
+    result = runner.invoke(app, ["simulate", str(cell), "--gamma", gamma, "--out", str(out)])
     (run,) = json.loads((out / "results.json").read_text())["runs"]
     return result.exit_code, result.output, run
 
 
-def test_crossing_tool_only_fails_naming_a_link(tmp_path: Path) -> None:
-    code, output, run = _run(tmp_path, "crossing_wrist")
+def test_crossing_tool_only_fails_naming_the_links(tmp_path: Path) -> None:
+    code, output, run = _run(tmp_path, REPO / "cells" / "scenarios" / "crossing_wrist.yaml")
     assert code == 1, output
     (region,) = run["regions"]
-    assert region["energy_ratio"] > 1.0
+    assert region["energy_ratio"] > 2.0  # 2.56 E_max: 0.372 m/s against v_PFL 0.232 m/s
     links = {e["robot_part"] for e in run["contact_events"] if e["kind"] == "link"}
-    assert "wrist_1_link" in links and "forearm_link" in links
+    assert links == {"wrist_1_link", "forearm_link"}
     assert "link wrist_1_link" in output
 
 
-def test_crossing_whole_body_keeps_every_link_off_the_arm(tmp_path: Path) -> None:
-    code, output, run = _run(tmp_path, "crossing_wrist_auto")
-    # Never PASS in 3 s (the arm blocks the path, or moves on into a sphere of the stopped
-    # forearm: sustained, which a kinematic run cannot judge): but no link touches the arm.
-    sustained = any(e["sustained"] for e in run["contact_events"])
-    assert code == (1 if sustained else 3), output
+def test_crossing_whole_body_passes(tmp_path: Path) -> None:
+    cell = REPO / "cells" / "scenarios" / "crossing_wrist_whole_body.yaml"
+    code, output, run = _run(tmp_path, cell)
+    assert code == 0, output
+    assert run["completed"]
     (region,) = run["regions"]
-    assert region["geometric_contacts"] == 0
-    assert run["min_distance_links_m"] > 0.0
     assert region["energy_ratio"] <= 1.0
+    assert all(float(e["speed_m_s"]) <= 0.2324 for e in run["contact_events"])
+    assert not any(e["sustained"] for e in run["contact_events"])
+    assert run["min_distance_links_m"] > 0.0  # the links themselves never touch
     assert run["invariance"]["steps_outside_safe_set"] == 0
-    parts = {e["robot_part"] for e in run["contact_events"]}
-    assert all(".s" in p for p in parts), parts  # only spheres (which overshoot the links)
+
+
+def test_static_hand_whole_body_never_enters_faster_than_v_pfl(tmp_path: Path) -> None:
+    cell = REPO / "cells" / "scenarios" / "static_hand_forearm_whole_body.yaml"
+    code, output, run = _run(tmp_path, cell)
+    assert code in (0, 3), output  # the forearm may wait at the hand: INCOMPLETE
+    (region,) = run["regions"]
+    assert region["energy_ratio"] <= 1.0
+    v_pfl = 1.359  # hands_and_fingers at m_r 10 kg (isocert regions --cell)
+    assert all(float(e["speed_m_s"]) <= v_pfl for e in run["contact_events"])
+    assert not any(e["sustained"] for e in run["contact_events"])
+    assert run["invariance"]["steps_outside_safe_set"] == 0
+
+
+def test_bundled_whole_body_paper_cell_passes(tmp_path: Path) -> None:
+    code, output, run = _run(tmp_path, REPO / "cells" / "ur5_paper_whole_body.yaml")
+    assert code == 0, output
+    assert not any(e["sustained"] for e in run["contact_events"])
+    assert run["invariance"]["steps_outside_safe_set"] == 0

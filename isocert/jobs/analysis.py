@@ -113,6 +113,10 @@ class NominalProfile:
         }
 
 
+#: Most pairs with their own safe-set figures (``AnalysisResult.figure_indices``).
+MAX_PAIR_FIGURES = 6
+
+
 @dataclass(frozen=True)
 class AnalysisResult:
     cell: Cell
@@ -138,7 +142,21 @@ class AnalysisResult:
             else self.nominal.to_json(self.cell.pair_names),
             "covering_build_time_s": self.covering_build_s,
             "robot_spheres": robot_spheres_json(self.cell),
+            "figure_pairs": [self.pairs[i].pair for i in self.figure_indices()],
         }
+
+    def figure_indices(self) -> list[int]:
+        """Pairs that get their own Figs. 1, 3, 4: the first, then the nearest on the nominal
+        task (smallest nominal distance), at most ``MAX_PAIR_FIGURES`` in all. A whole-body
+        cell has hundreds of pairs; the table of analysis.json covers every one."""
+        P = len(self.pairs)
+        if P <= MAX_PAIR_FIGURES:
+            return list(range(P))
+        if self.nominal is None:
+            return list(range(MAX_PAIR_FIGURES))
+        near = np.argsort(self.nominal.d.min(axis=0), kind="stable")
+        rest = [int(i) for i in near if int(i) != 0]
+        return [0, *sorted(rest[: MAX_PAIR_FIGURES - 1])]
 
 
 def robot_spheres_json(cell: Cell) -> dict[str, Any]:
@@ -291,7 +309,8 @@ def write_analysis(result: AnalysisResult, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     text = json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n"
     written = [atomic_write(out / "analysis.json", text)]
-    for i, pair in enumerate(result.pairs):
+    for i in result.figure_indices():
+        pair = result.pairs[i]
         # The first pair's figures sit beside analysis.json; the others in pairs/<pair>/.
         folder = out if i == 0 else out / "pairs" / pair.pair.replace(":", "_")
         for make in (figure_safe_set, figure_covering, figure_barrier):

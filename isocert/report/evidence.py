@@ -6,6 +6,7 @@ Pure functions on the loaded JSON dicts; every number carries its unit.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -63,7 +64,50 @@ def contact_rows(run: Mapping[str, Any]) -> dict[str, Any]:
         "rows": rows,
         "count": plural(len(events), "contact event"),
         "more": max(len(events) - MAX_CONTACT_ROWS, 0),
+        "by_part": contact_summary(run),
     }
+
+
+def contact_summary(run: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Which robot part touched which region: one row per (robot part, region) over every
+    contact event of the run (not capped), worst first: contacts, fastest approach, largest
+    energy and E / E_max, longest contact, sustained ones."""
+    e_max = {str(g["id"]): float(g["e_max_J"]) for g in run.get("regions") or []}
+    groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
+    for c in run.get("contact_events") or []:
+        kind = "link" if c.get("kind") == "link" else "control point"
+        key = (str(c.get("robot_part") or "?"), kind, str(c.get("region")))
+        groups.setdefault(key, []).append(c)
+    rows = []
+    for (part, kind, region), events in groups.items():
+        speed = max(float(c["speed_m_s"]) for c in events)
+        energy = max(float(c["energy_J"]) for c in events)
+        limit = e_max.get(region)
+        if limit is None:
+            ratio, key = "—", -1.0
+        elif limit > 0.0:
+            ratio, key = f"{energy / limit:.2f}\u00a0E_max", energy / limit
+        else:
+            ratio, key = "contact not permitted", math.inf
+        sustained = sum(bool(c.get("sustained")) for c in events)
+        rows.append(
+            {
+                "key": key,
+                "bad": (limit is not None and energy > limit) or sustained > 0,
+                "cells": [
+                    f"{part} ({kind})",
+                    region,
+                    str(len(events)),
+                    _n(speed, "m/s"),
+                    _n(energy, "J"),
+                    ratio,
+                    _n(max(float(c["duration_s"]) for c in events), "s"),
+                    str(sustained),
+                ],
+            }
+        )
+    rows.sort(key=lambda r: (-float(r["key"]), r["cells"][0], r["cells"][1]))
+    return rows
 
 
 def fallback_text(run: Mapping[str, Any]) -> str:

@@ -654,11 +654,12 @@ def _coverings(data: FolderData) -> list[dict[str, Any]]:
     if data.analysis is None:
         return []
     out = []
+    drawn = data.analysis.get("figure_pairs")  # absent (older analysis.json): every pair
     for i, p in enumerate(data.analysis["pairs"]):
         cov, ref = p["covering"], p["covering"]["reference"]
         where = _pair_folder(data.folder, i, p["pair"])
         figures = []
-        for stem, caption in SAFESET_FIGURES:
+        for stem, caption in SAFESET_FIGURES if drawn is None or p["pair"] in drawn else ():
             uri = _file_uri(where / f"{stem}.png")
             figures.append(
                 {
@@ -804,6 +805,10 @@ def _run_figures(data: FolderData) -> list[dict[str, Any]]:
     return out
 
 
+#: Most pairs per run with distance, phase and energy figures (the nearest ones).
+MAX_RUN_PAIR_FIGURES = 6
+
+
 def _one_run(
     r: Mapping[str, Any],
     series: RunSeries,
@@ -830,13 +835,18 @@ def _one_run(
             f"RMS {num(dev['rms'], 'm')}.",
         ),
     ]
-    quiet = []
+    quiet, near = [], []
     total_out = r["invariance"]["steps_outside_safe_set"]
     for pair in series.pairs:
         states = phase_states(pair, safety)
         if states.d.size == 0 and not (pair.d <= 0.0).any():
             quiet.append(pair.name)
             continue
+        near.append((float(pair.d.min()), pair.name, pair, states))
+    # A whole-body cell has hundreds of pairs: figures for the nearest few, a line for the rest.
+    near.sort(key=lambda n: (n[0], n[1]))
+    others = near[MAX_RUN_PAIR_FIGURES:]
+    for _, _, pair, states in near[:MAX_RUN_PAIR_FIGURES]:
         v_pfl, d_min = num(float(pair.v_pfl.max()), "m/s"), num(float(pair.d.min()), "m")
         figs.append(
             _fig(
@@ -869,10 +879,17 @@ def _one_run(
                 )
             )
     notes = []
-    if quiet:
+    if others:
+        listed = ", ".join(f"{name} {num(d, 'm')}" for d, name, _, _ in others[:40])
+        more = f" and {len(others) - 40} more" if len(others) > 40 else ""
         notes.append(
-            f"Pairs never within d_max of their safe set: {', '.join(quiet)} "
-            "(no distance or phase figure)."
+            f"Figures for the {MAX_RUN_PAIR_FIGURES} pairs that came nearest; "
+            f"{len(others)} more came within d_max (minimum d): {listed}{more}."
+        )
+    if quiet:
+        shown = ", ".join(quiet[:40]) + (f" and {len(quiet) - 40} more" if len(quiet) > 40 else "")
+        notes.append(
+            f"Pairs never within d_max of their safe set: {shown} (no distance or phase figure)."
         )
     return {
         "name": name,
