@@ -77,3 +77,20 @@ def test_bundled_whole_body_paper_cell_passes(tmp_path: Path) -> None:
     assert code == 0, output
     assert not any(e["sustained"] for e in run["contact_events"])
     assert run["invariance"]["steps_outside_safe_set"] == 0
+
+
+def test_recorded_upper_body_placed_across_the_path_passes(tmp_path: Path) -> None:
+    """The handover take with `body: upper_body` (16 regions, 336 pairs with `auto`), placed
+    by `isocert place --segment right_hand` across the tool path: PASS, and the folder holds
+    the safe-set figures of the nearest pairs only (43 files, not 6 per pair)."""
+    cell = REPO / "tests" / "data" / "cells" / "vicon_handover_body.yaml"
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["simulate", str(cell), "--gamma", "15", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    data = json.loads((out / "results.json").read_text())
+    assert len(data["pairs"]) == 336
+    (run,) = [r for r in data["runs"] if r["method"] == "zcbf"]
+    assert run["completed"] and run["invariance"]["steps_outside_safe_set"] == 0
+    # None would be a contact where none is permitted (head: E_max = 0)
+    assert all(g["energy_ratio"] is not None and g["energy_ratio"] <= 1.0 for g in run["regions"])
+    assert len(list((out / "pairs").iterdir())) == 5  # the first pair's figures are at the top
