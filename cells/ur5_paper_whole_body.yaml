@@ -52,3 +52,8 @@ safety:
 sim:
   mode: kinematic
   seed: 0
+  # The arm is always within reach of some link: at gamma 1 the filter holds the robot back
+  # so often (about 11 % of steps braking after infeasible QPs) that its cycle takes about
+  # 19 s; the default horizon (2 x the slowest planned reference + 2 s, 10.6 s) would end the
+  # run before it is done (INCOMPLETE). The same horizon for every method.
+  duration: 24.0                     # s
