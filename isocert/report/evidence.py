@@ -76,23 +76,24 @@ def contact_summary(run: Mapping[str, Any]) -> list[dict[str, Any]]:
     groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
     for c in run.get("contact_events") or []:
         kind = "link" if c.get("kind") == "link" else "control point"
-        key = (str(c.get("robot_part") or "?"), kind, str(c.get("region")))
-        groups.setdefault(key, []).append(c)
-    rows = []
+        group = (str(c.get("robot_part") or "?"), kind, str(c.get("region")))
+        groups.setdefault(group, []).append(c)
+    rows: list[dict[str, Any]] = []
+    order: list[float] = []
     for (part, kind, region), events in groups.items():
         speed = max(float(c["speed_m_s"]) for c in events)
         energy = max(float(c["energy_J"]) for c in events)
         limit = e_max.get(region)
         if limit is None:
-            ratio, key = "—", -1.0
+            ratio, worst = "—", -1.0
         elif limit > 0.0:
-            ratio, key = f"{energy / limit:.2f}\u00a0E_max", energy / limit
+            ratio, worst = f"{energy / limit:.2f}\u00a0E_max", energy / limit
         else:
-            ratio, key = "contact not permitted", math.inf
+            ratio, worst = "contact not permitted", math.inf
         sustained = sum(bool(c.get("sustained")) for c in events)
+        order.append(worst)
         rows.append(
             {
-                "key": key,
                 "bad": (limit is not None and energy > limit) or sustained > 0,
                 "cells": [
                     f"{part} ({kind})",
@@ -106,8 +107,10 @@ def contact_summary(run: Mapping[str, Any]) -> list[dict[str, Any]]:
                 ],
             }
         )
-    rows.sort(key=lambda r: (-float(r["key"]), r["cells"][0], r["cells"][1]))
-    return rows
+    ranked = sorted(
+        range(len(rows)), key=lambda i: (-order[i], rows[i]["cells"][0], rows[i]["cells"][1])
+    )
+    return [rows[i] for i in ranked]
 
 
 def fallback_text(run: Mapping[str, Any]) -> str:
