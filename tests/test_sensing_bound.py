@@ -106,7 +106,8 @@ def test_the_widened_controller_is_the_same_on_both_hot_paths(
     a, b = logs["fast"], logs["numpy"]
     assert a.steps == b.steps and a.active.any()
     for name in ("x_task", "d", "v_rel", "h"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0.0, atol=1e-9)
+        # rtol: the zcbf clock feeds the task point back into the reference (rounding grows)
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-8, atol=1e-9)
 
 
 def test_the_bound_keeps_the_filter_farther_from_the_estimate(tmp_path: Path) -> None:

@@ -70,7 +70,7 @@ class Zcbf:
 
 class WaitingRun:
     """The task as planned, its clock slowed while the robot lags its reference
-    (``LAG_START_M``, ``LAG_STOP_M``); qddot unchanged. Logs ``zcbf.rate`` (T,)."""
+    (``LAG_START_M``, ``LAG_STOP_M``); qddot unchanged."""
 
     def __init__(self, reference: Reference, steps: int) -> None:
         self._reference = reference
@@ -90,4 +90,9 @@ class WaitingRun:
         return qddot, False
 
     def series(self, steps: int) -> dict[str, FloatArray]:
-        return {"zcbf.rate": self._rate[:steps].copy()}
+        return {}  # the rate is kept in ``rates`` (not a logged series: the CSV is unchanged)
+
+    @property
+    def rates(self) -> FloatArray:
+        """The clock rate of every step so far (T,), 1 = as planned."""
+        return self._rate.copy()
