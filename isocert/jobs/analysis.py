@@ -114,6 +114,10 @@ class NominalProfile:
         }
 
 
+#: Most pairs with their own safe-set figures (``AnalysisResult.figure_indices``).
+MAX_PAIR_FIGURES = 6
+
+
 @dataclass(frozen=True)
 class AnalysisResult:
     cell: Cell
@@ -139,7 +143,21 @@ class AnalysisResult:
             else self.nominal.to_json(self.cell.pair_names),
             "covering_build_time_s": self.covering_build_s,
             "robot_spheres": robot_spheres_json(self.cell),
+            "figure_pairs": [self.pairs[i].pair for i in self.figure_indices()],
         }
+
+    def figure_indices(self) -> list[int]:
+        """Pairs that get their own Figs. 1, 3, 4: the first, then the nearest on the nominal
+        task (smallest nominal distance), at most ``MAX_PAIR_FIGURES`` in all. A whole-body
+        cell has hundreds of pairs; the table of analysis.json covers every one."""
+        P = len(self.pairs)
+        if P <= MAX_PAIR_FIGURES:
+            return list(range(P))
+        if self.nominal is None:
+            return list(range(MAX_PAIR_FIGURES))
+        near = np.argsort(self.nominal.d.min(axis=0), kind="stable")
+        rest = [int(i) for i in near if int(i) != 0]
+        return [0, *sorted(rest[: MAX_PAIR_FIGURES - 1])]
 
 
 def robot_spheres_json(cell: Cell) -> dict[str, Any]:

@@ -19,12 +19,15 @@ def pair_folder(out: Path, index: int, pair: str) -> Path:
 
 
 def write_analysis_figures(result: AnalysisResult, out: Path) -> list[Path]:
-    """Figs. 1, 3, 4 (PNG + SVG) of every pair and ``robot_spheres.png``; the files written."""
+    """Figs. 1, 3, 4 (PNG + SVG) of the pairs ``result.figure_indices()`` names (the first
+    and the nearest: a whole-body cell has hundreds of pairs) and ``robot_spheres.png``; the
+    files written."""
     from isocert.report.figures_safeset import figure_barrier, figure_covering, figure_safe_set
     from isocert.report.figures_spheres import figure_spheres
 
     written: list[Path] = []
-    for i, pair in enumerate(result.pairs):
+    for i in result.figure_indices():
+        pair = result.pairs[i]
         folder = pair_folder(out, i, pair.pair)
         for make in (figure_safe_set, figure_covering, figure_barrier):
             written += list(make(pair.params, pair.covering, folder))

@@ -190,11 +190,12 @@ def covering_rows(data: FolderData) -> list[dict[str, Any]]:
     if data.analysis is None:
         return []
     out = []
+    drawn = data.analysis.figure_pairs  # None (an older analysis.json): every pair
     for i, p in enumerate(data.analysis.pairs):
         cov, ref = p.covering, p.covering.reference
         where = pair_folder(data.folder, i, p.pair)
         figures = []
-        for stem, caption in SAFESET_FIGURES:
+        for stem, caption in SAFESET_FIGURES if drawn is None or p.pair in drawn else ():
             uri = file_uri(where / f"{stem}.png")
             figures.append(
                 {

@@ -160,6 +160,10 @@ def run_figures(data: FolderData) -> list[dict[str, Any]]:
     return out
 
 
+#: Most pairs per run with distance, phase and energy figures (the nearest ones).
+MAX_RUN_PAIR_FIGURES = 6
+
+
 def _one_run(
     r: Mapping[str, Any],
     series: RunSeries,
@@ -186,13 +190,18 @@ def _one_run(
             f"RMS {num(dev['rms'], 'm')}.",
         ),
     ]
-    quiet = []
+    quiet, near = [], []
     total_out = r["invariance"]["steps_outside_safe_set"]
     for pair in series.pairs:
         states = phase_states(pair, safety)
         if states.d.size == 0 and not (pair.d <= 0.0).any():
             quiet.append(pair.name)
             continue
+        near.append((float(pair.d.min()), pair.name, pair, states))
+    # A whole-body cell has hundreds of pairs: figures for the nearest few, a line for the rest.
+    near.sort(key=lambda n: (n[0], n[1]))
+    others = near[MAX_RUN_PAIR_FIGURES:]
+    for _, _, pair, states in near[:MAX_RUN_PAIR_FIGURES]:
         v_pfl, d_min = num(float(pair.v_pfl_m_s.max()), "m/s"), num(float(pair.d.min()), "m")
         figs.append(
             figure_entry(
@@ -225,10 +234,17 @@ def _one_run(
                 )
             )
     notes = []
-    if quiet:
+    if others:
+        listed = ", ".join(f"{name} {num(d, 'm')}" for d, name, _, _ in others[:40])
+        more = f" and {len(others) - 40} more" if len(others) > 40 else ""
         notes.append(
-            f"Pairs never within d_max of their safe set: {', '.join(quiet)} "
-            "(no distance or phase figure)."
+            f"Figures for the {MAX_RUN_PAIR_FIGURES} pairs that came nearest; "
+            f"{len(others)} more came within d_max (minimum d): {listed}{more}."
+        )
+    if quiet:
+        shown = ", ".join(quiet[:40]) + (f" and {len(quiet) - 40} more" if len(quiet) > 40 else "")
+        notes.append(
+            f"Pairs never within d_max of their safe set: {shown} (no distance or phase figure)."
         )
     return {
         "name": name,

@@ -270,6 +270,8 @@ class Analysis:
     nominal_trajectory: NominalTrajectory | None
     covering_build_time_s: float
     robot_spheres: JsonObject | None
+    #: Pairs with their own Figs. 1, 3, 4; None (an older analysis.json): every pair.
+    figure_pairs: tuple[str, ...] | None = None
 
     @classmethod
     def from_json(cls, d: JsonObject) -> Analysis:
@@ -288,6 +290,9 @@ class Analysis:
             else NominalTrajectory.from_json(nominal, "/nominal_trajectory"),
             covering_build_time_s=float(d.get("covering_build_time_s", 0.0)),
             robot_spheres=d.get("robot_spheres"),
+            figure_pairs=None
+            if d.get("figure_pairs") is None
+            else tuple(str(x) for x in d["figure_pairs"]),
         )
 
     def to_json(self) -> dict[str, Any]:
@@ -302,4 +307,4 @@ class Analysis:
             else self.nominal_trajectory.to_json(),
             "covering_build_time_s": self.covering_build_time_s,
             "robot_spheres": self.robot_spheres,
-        }
+        } | ({} if self.figure_pairs is None else {"figure_pairs": list(self.figure_pairs)})
