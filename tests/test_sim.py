@@ -25,16 +25,8 @@ from isocert.sim.scenario import (
     make_filter,
     task_frame_index,
 )
-from isocert.sim.world import (
-    DEFAULT_MOTOR_FORCE,
-    DynamicPlant,
-    PyBulletWorld,
-    geometric_extra,
-    make_plant,
-    open_session,
-    run_in_pybullet,
-    world_logger,
-)
+from isocert.sim.world import DEFAULT_MOTOR_FORCE, DynamicPlant, PyBulletWorld, make_plant
+from isocert.sim.world_log import geometric_extra, open_session, run_in_pybullet, world_logger
 
 REPO = Path(__file__).resolve().parents[1]
 UR5 = REPO / "cells" / "robots" / "ur5.urdf"

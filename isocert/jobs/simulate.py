@@ -288,7 +288,7 @@ def simulate_cell(
             on_run_start(label, track.steps)
         t0 = time.perf_counter()
         if plant_factory is None:
-            from isocert.sim.world import run_in_pybullet  # lazy: imports pybullet
+            from isocert.sim.world_log import run_in_pybullet  # lazy: imports pybullet
 
             log = run_in_pybullet(spec, safety, track, cell, progress=progress)
         else:

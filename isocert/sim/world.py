@@ -27,8 +27,8 @@ A world is not thread-safe. Units: SI (m, s, rad, N m; m and N for prismatic joi
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from types import TracebackType
 from typing import Literal
 
@@ -38,18 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from isocert.errors import ModelError
 from isocert.model.build import Cell
 from isocert.model.robot import RobotModel
-from isocert.safety.filter import SafetyFilter
-from isocert.sim.loop import (
-    GEOM_SERIES_PREFIX,
-    LINK_NORMAL_PREFIX,
-    LINK_SERIES_PREFIX,
-    HumanTrack,
-    KinematicPlant,
-    Plant,
-    RunLog,
-    RunSpec,
-    run,
-)
+from isocert.sim.loop import KinematicPlant, Plant
 from isocert.sim.pybullet_quiet import pb
 
 __all__ = [
@@ -59,18 +48,12 @@ __all__ = [
     "DynamicPlant",
     "JointState",
     "Mode",
-    "PyBulletSession",
     "PyBulletWorld",
-    "geometric_extra",
     "make_plant",
-    "open_session",
-    "run_in_pybullet",
-    "world_logger",
 ]
 
 FloatArray = NDArray[np.float64]
 Mode = Literal["kinematic", "dynamic"]
-OnStep = Callable[[int, FloatArray], None]
 
 #: Distances beyond this are not resolved: ``distances`` reports this value instead [m].
 DEFAULT_MAX_DISTANCE_M = 0.5
@@ -223,6 +206,7 @@ class PyBulletWorld:
             spheres.append(int(sphere))
         self._spheres = tuple(spheres)
         self.last_normals: FloatArray = _frozen(np.zeros((len(spheres), len(self._link_names), 3)))
+        self._lever = _levers(body, cid, self._joints)
         self.move_human(np.tile([0.0, 0.0, 1e3], (len(spheres), 1)))  # far until told
 
     @classmethod
@@ -297,6 +281,15 @@ class PyBulletWorld:
         """(n,) N m (N): velocity-motor force limits, URDF effort or ``DEFAULT_MOTOR_FORCE``."""
         return self._force
 
+    @property
+    def lever_arms(self) -> FloatArray | None:
+        """(n,) m per actuated joint: an upper bound on the distance from the joint's axis to
+        any point of the collision geometry it moves, in every configuration; None where no
+        such constant exists (a prismatic joint). A configuration change dq moves every
+        point of the robot's geometry by at most ``lever_arms @ |dq|`` (``world_log``'s
+        broad phase uses it)."""
+        return self._lever
+
     # -- state ----------------------------------------------------------------
 
     def _vector(self, x: ArrayLike, name: str) -> FloatArray:
@@ -342,8 +335,13 @@ class PyBulletWorld:
                 f"human positions must be ({self.n_regions}, 3) finite values in m, "
                 f"got shape {p.shape}"
             )
-        cid = self.client_id
-        for sphere, c in zip(self._spheres, p.tolist(), strict=True):
+        self.client_id  # noqa: B018 (raises on a closed world)
+        self.move_human_unchecked(p)
+
+    def move_human_unchecked(self, positions: FloatArray) -> None:
+        """``move_human`` without the checks, for a caller that checked all positions once."""
+        cid = self._cid
+        for sphere, c in zip(self._spheres, positions.tolist(), strict=True):
             pb.resetBasePositionAndOrientation(sphere, c, (0.0, 0.0, 0.0, 1.0), physicsClientId=cid)
 
     def distances(self, max_distance: float = DEFAULT_MAX_DISTANCE_M) -> FloatArray:
@@ -359,19 +357,40 @@ class PyBulletWorld:
         ``max_distance`` where it is farther (or the link has no collision geometry)."""
         if not (math.isfinite(max_distance) and max_distance > 0.0):
             raise ModelError(f"max_distance must be finite and > 0 m, got {max_distance}")
-        cid = self.client_id
-        out = np.full((self.n_regions, len(self._link_names)), float(max_distance))
-        normals = np.zeros((self.n_regions, len(self._link_names), 3))
-        for r, sphere in enumerate(self._spheres):
-            # each point: linkIndexA is field 3 (-1 = base), contactNormalOnB field 7 (from
-            # the sphere toward the robot), contactDistance field 8
-            for p in pb.getClosestPoints(self._body, sphere, max_distance, physicsClientId=cid):
-                col = int(p[3]) + 1
-                if float(p[8]) < out[r, col]:
-                    out[r, col] = float(p[8])
-                    normals[r, col] = p[7]
+        self.client_id  # noqa: B018 (raises on a closed world)
+        out = np.empty((self.n_regions, len(self._link_names)))
+        normals = np.empty((self.n_regions, len(self._link_names), 3))
+        for r in range(self.n_regions):
+            self.closest_links(r, max_distance, max_distance, out[r], normals[r])
         self.last_normals = _frozen(normals)
-        return _frozen(np.minimum(out, max_distance))
+        return _frozen(out)
+
+    def closest_links(
+        self, region: int, max_distance: float, query_distance: float, out: FloatArray,
+        normals: FloatArray,
+    ) -> float:  # fmt: skip
+        """Fill ``out`` (L,) m with the signed distance of every link to sphere ``region``
+        (``max_distance`` where farther) and ``normals`` (L, 3) with the contact normals
+        (sphere toward link; 0 where farther), from one query out to ``query_distance``
+        (>= max_distance). Returns the smallest distance found, ``query_distance`` if none:
+        every link is at least that far. No argument checks (callers check once)."""
+        out.fill(max_distance)
+        normals.fill(0.0)
+        nearest = query_distance
+        # each point: linkIndexA is field 3 (-1 = base), contactNormalOnB field 7 (from the
+        # sphere toward the robot), contactDistance field 8
+        points = pb.getClosestPoints(
+            self._body, self._spheres[region], query_distance, physicsClientId=self._cid
+        )
+        for p in points:
+            dist = p[8]
+            if dist < nearest:
+                nearest = dist
+            col = p[3] + 1
+            if dist < out[col]:
+                out[col] = dist
+                normals[col] = p[7]
+        return float(nearest)
 
     def drive(self, target_velocity: ArrayLike) -> JointState:
         """One ``stepSimulation`` with the actuated joints' velocity motors at target_velocity
@@ -393,6 +412,48 @@ class PyBulletWorld:
         after = self.state()
         self._held_q = np.array(after.q)
         return after
+
+
+def _levers(body: int, cid: int, joints: tuple[int, ...]) -> FloatArray | None:
+    """(n,) m: per actuated joint j, max over the links l it moves of (the lengths of the
+    rigid links between j's frame and l's frame, summed) + (the farthest corner of l's
+    collision AABB from l's frame). With revolute and fixed joints the distance between a
+    link frame and its parent's is constant (a revolute joint turns about an axis through
+    its child's frame), and a link's geometry is rigid in its frame, so this bounds the
+    distance from j's axis to every point j moves in every configuration; a point's
+    displacement under dq is then at most sum_j lever_j |dq_j|. None with a prismatic
+    joint. Measured once, at the loaded configuration."""
+    count = pb.getNumJoints(body, physicsClientId=cid)
+    parent, origin, extent = [], [], []
+    for link in range(count):
+        info = pb.getJointInfo(body, link, physicsClientId=cid)
+        if info[2] not in (pb.JOINT_REVOLUTE, pb.JOINT_FIXED):
+            return None
+        parent.append(int(info[16]))
+        state = pb.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=cid)
+        o = np.array(state[4], dtype=np.float64)
+        lo, hi = (
+            np.array(c, dtype=np.float64) for c in pb.getAABB(body, link, physicsClientId=cid)
+        )
+        corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
+        origin.append(o)
+        extent.append(float(np.linalg.norm(corners - o, axis=1).max()))
+    lever = np.zeros(len(joints))
+    for i, j in enumerate(joints):
+        for link in range(count):
+            reach, k = extent[link], link
+            while k != j and k >= 0:  # walk up to j, summing rigid link lengths
+                reach += (
+                    float(np.linalg.norm(origin[k] - origin[parent[k]])) if parent[k] >= 0 else 0.0
+                )
+                k = parent[k]
+            if k == j:
+                lever[i] = max(lever[i], reach)
+    if not np.all(np.isfinite(lever)):
+        return None
+    return _frozen(lever)
 
 
 class DynamicPlant:
@@ -438,192 +499,3 @@ def make_plant(world: PyBulletWorld, mode: str) -> Plant:
     if mode == "dynamic":
         return DynamicPlant(world)
     raise ModelError(f"sim.mode must be one of {list(_MODES)}, got {mode!r}")
-
-
-def world_logger(
-    world: PyBulletWorld,
-    human_true_positions: ArrayLike,
-    *,
-    max_distance: float = DEFAULT_MAX_DISTANCE_M,
-    normals: FloatArray | None = None,
-) -> tuple[OnStep, FloatArray]:
-    """An ``on_step(k, q)`` hook for ``loop.run`` and the (T, R, L) array it fills, m;
-    ``normals`` (T, R, L, 3), if given, receives the contact normals (sphere toward link).
-
-    At step k it brings the robot to q (unless the world already holds q, as with the
-    dynamic plant, whose velocities a reset would erase), moves the spheres to the TRUE
-    positions ``human_true_positions[k]`` ((T, R, 3) m) and stores
-    ``world.link_distances()`` (R, L: every robot link, the base first) in row k. Rows of
-    steps not (yet) run are NaN: read the rows with ``geometric_extra``.
-    """
-    positions = np.asarray(human_true_positions, dtype=np.float64)
-    if positions.ndim != 3 or positions.shape[1:] != (world.n_regions, 3):
-        raise ModelError(
-            f"human positions must have shape (T, {world.n_regions}, 3) m, got {positions.shape}"
-        )
-    T = positions.shape[0]
-    series = np.full((T, world.n_regions, len(world.link_names)), np.nan)
-
-    def on_step(k: int, q: FloatArray) -> None:
-        if not 0 <= k < T:
-            raise ModelError(f"step {k} is outside the {T} steps of human motion given")
-        if not world.holds(q):
-            world.set_configuration(q)
-        world.move_human(positions[k])
-        series[k] = world.link_distances(max_distance)
-        if normals is not None:
-            normals[k] = world.last_normals
-
-    return on_step, series
-
-
-def geometric_extra(
-    series: FloatArray,
-    region_ids: Sequence[str],
-    steps: int,
-    link_names: Sequence[str] | None = None,
-    max_distance: float = DEFAULT_MAX_DISTANCE_M,
-) -> dict[str, FloatArray]:
-    """Series of the first ``steps`` rows of a (T, R, L) array of ``world_logger``:
-
-    - ``geom_d.<region id>`` (steps,) m: the minimum over every link;
-    - ``geom_link_d.<region id>@<link>`` (steps,) m: one per link that came closer than
-      ``max_distance`` to the region during those steps (the contact checks name the link).
-
-    ModelError if one of those rows was never logged."""
-    if series.ndim == 2:
-        series = series[:, :, None]
-    if series.ndim != 3 or series.shape[1] != len(region_ids) or not 0 <= steps <= len(series):
-        raise ModelError(
-            f"a ({steps}+, {len(region_ids)}, links) distance series is needed for regions "
-            f"{list(region_ids)}, got shape {series.shape}"
-        )
-    links = list(link_names or [f"link{i}" for i in range(series.shape[2])])
-    if len(links) != series.shape[2]:
-        raise ModelError(f"{series.shape[2]} links in the distance series, {len(links)} names")
-    head = series[:steps]
-    missing = np.flatnonzero(np.isnan(head).any(axis=(1, 2)))
-    if missing.size:
-        raise ModelError(
-            f"geometric distances were not logged at {missing.size} of {steps} steps "
-            f"(first: step {int(missing[0])}); pass the hook to loop.run as on_step"
-        )
-    out = {
-        f"{GEOM_SERIES_PREFIX}{rid}": _frozen(head[:, r].min(axis=1))
-        for r, rid in enumerate(region_ids)
-    }
-    for r, rid in enumerate(region_ids):
-        for i, link in enumerate(links):
-            s = head[:, r, i]
-            if s.size and float(s.min()) < max_distance:
-                out[f"{LINK_SERIES_PREFIX}{rid}@{link}"] = _frozen(s.copy())
-    return out
-
-
-@dataclass
-class PyBulletSession:
-    """A world, its plant and its logging hook for one run; close it (or use ``with``)."""
-
-    world: PyBulletWorld
-    plant: Plant
-    on_step: OnStep
-    distances: FloatArray  # (T, R, L) m, filled by on_step
-    region_ids: tuple[str, ...]
-    max_distance: float = DEFAULT_MAX_DISTANCE_M
-    normals: FloatArray | None = None  # (T, R, L, 3), filled by on_step
-    _closed: bool = field(default=False, repr=False)
-
-    def extra(self, steps: int) -> dict[str, FloatArray]:
-        """Series for ``RunLog.extra``, each (steps,): ``geom_d.<region id>`` and
-        ``geom_link_d.<region id>@<link>`` (m, see ``geometric_extra``) and, with
-        the dynamic plant, ``dyn.saturated`` (1 where a motor hit its force limit during the
-        step to k + 1) and ``dyn.tracking_error_rad_s`` (max |qdot - target| after it)."""
-        out = geometric_extra(
-            self.distances, self.region_ids, steps, self.world.link_names, self.max_distance
-        )
-        normals = self.normals
-        if normals is not None:
-            for r, rid in enumerate(self.region_ids):
-                for i, link in enumerate(self.world.link_names):
-                    if f"{LINK_SERIES_PREFIX}{rid}@{link}" not in out:
-                        continue
-                    for c, axis in enumerate("xyz"):
-                        out[f"{LINK_NORMAL_PREFIX}{rid}@{link}.{axis}"] = _frozen(
-                            normals[:steps, r, i, c].copy()
-                        )
-        if isinstance(self.plant, DynamicPlant):
-            for key, values in (
-                ("dyn.saturated", [float(s) for s in self.plant.saturated]),
-                ("dyn.tracking_error_rad_s", self.plant.tracking_error),
-            ):
-                a = np.zeros(steps)  # the last step may end the run before a plant step
-                m = min(steps, len(values))
-                a[:m] = values[:m]
-                out[key] = _frozen(a)
-        return out
-
-    def close(self) -> None:
-        self.world.close()
-
-    def __enter__(self) -> PyBulletSession:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-
-def open_session(
-    cell: Cell,
-    human_true_positions: ArrayLike,
-    *,
-    mode: str | None = None,
-    max_distance: float = DEFAULT_MAX_DISTANCE_M,
-) -> PyBulletSession:
-    """A fresh world of ``cell`` with the plant of ``mode`` (default: the cell's
-    ``sim.mode``) and a hook logging distances to ``human_true_positions`` (T, R, 3) m,
-    regions in the cell's order."""
-    mode = cell.spec.sim.mode if mode is None else mode
-    if mode not in _MODES:
-        raise ModelError(f"sim.mode must be one of {list(_MODES)}, got {mode!r}")
-    world = PyBulletWorld.from_cell(cell, gravity=mode == "dynamic")
-    try:
-        T = np.asarray(human_true_positions).shape[0]
-        normals = np.zeros((T, world.n_regions, len(world.link_names), 3))
-        on_step, series = world_logger(
-            world, human_true_positions, max_distance=max_distance, normals=normals
-        )
-        return PyBulletSession(
-            world,
-            make_plant(world, mode),
-            on_step,
-            series,
-            tuple(r.id for r in cell.regions),
-            max_distance,
-            normals,
-        )
-    except BaseException:
-        world.close()
-        raise
-
-
-def run_in_pybullet(
-    spec: RunSpec,
-    safety: SafetyFilter,
-    human: HumanTrack,
-    cell: Cell,
-    *,
-    mode: str | None = None,
-    max_distance: float = DEFAULT_MAX_DISTANCE_M,
-    progress: Callable[[int], None] | None = None,
-) -> RunLog:
-    """``loop.run`` in a fresh PyBullet world of ``cell``; the returned log's ``extra``
-    holds the series of ``PyBulletSession.extra`` (``geom_d.<region id>`` and so on)."""
-    with open_session(cell, human.true_position, mode=mode, max_distance=max_distance) as s:
-        log = run(spec, safety, human, s.plant, on_step=s.on_step, progress=progress)
-        log.extra.update(s.extra(log.steps))
-    return log

@@ -1,0 +1,324 @@
+"""Geometric distances of a run: the PyBullet logging hook, its series, and a run in a world.
+
+Per step the hook measures, for every human region, the signed distance of every robot link's
+collision geometry to the region's sphere (``PyBulletWorld.closest_links``) at the executed
+configuration and the TRUE human position, and stores it in preallocated (T, R, L) arrays.
+
+Broad phase (conservative: it never changes a logged number). A query reaches
+``query_distance = max_distance + BROAD_PHASE_REACH_M`` and so learns the true distance
+d_0 of the region to the robot, or that it is at least ``query_distance``. Between queries
+the geometry moves by at most ``lever_arms @ |q - q_0|`` (``PyBulletWorld.lever_arms``: a
+Lipschitz bound over every configuration) and the sphere's centre by |c - c_0|, so
+
+    d >= d_0 - lever_arms @ |q - q_0| - |c - c_0|.
+
+While that lower bound exceeds ``max_distance + BROAD_PHASE_MARGIN_M`` no link can be within
+``max_distance``, the query would return nothing, and the row is filled with
+``max_distance`` (and zero normals) without asking PyBullet: exactly what the query would
+give. The margin covers GJK's rounding. A contact (d <= 0) is never skipped: it would need a
+lower bound above 0.5 m. Without a bound (a prismatic joint; locked joints in the dynamic
+simulation, whose position motors let them sag) every step is queried.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from types import TracebackType
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from isocert.errors import ModelError
+from isocert.model.build import Cell
+from isocert.safety.filter import SafetyFilter
+from isocert.sim.loop import (
+    GEOM_SERIES_PREFIX,
+    LINK_NORMAL_PREFIX,
+    LINK_SERIES_PREFIX,
+    HumanTrack,
+    Plant,
+    RunLog,
+    RunSpec,
+    run,
+)
+from isocert.sim.world import (
+    _MODES,
+    DEFAULT_MAX_DISTANCE_M,
+    DynamicPlant,
+    PyBulletWorld,
+    _frozen,
+    make_plant,
+)
+
+__all__ = [
+    "BROAD_PHASE_MARGIN_M",
+    "BROAD_PHASE_REACH_M",
+    "PyBulletSession",
+    "WorldLogger",
+    "geometric_extra",
+    "open_session",
+    "run_in_pybullet",
+    "world_logger",
+]
+
+FloatArray = NDArray[np.float64]
+OnStep = Callable[[int, FloatArray], None]
+
+#: How far past ``max_distance`` a query looks, so that the broad phase can skip later ones [m].
+BROAD_PHASE_REACH_M = 0.25
+#: Slack on the broad phase's bound for the rounding of PyBullet's GJK distances [m].
+BROAD_PHASE_MARGIN_M = 1e-3
+
+
+class WorldLogger:
+    """The ``on_step(k, q)`` hook of ``world_logger`` with its broad phase (module doc).
+
+    ``queries`` and ``skipped`` count region queries made and skipped."""
+
+    def __init__(
+        self,
+        world: PyBulletWorld,
+        positions: FloatArray,
+        max_distance: float,
+        normals: FloatArray | None,
+        broad_phase: bool,
+    ) -> None:
+        self.world, self.positions, self.max_distance = world, positions, max_distance
+        T, R, L = positions.shape[0], world.n_regions, len(world.link_names)
+        self.series = np.full((T, R, L), np.nan)
+        self.normals = normals
+        self._scratch = np.empty((R, L, 3))
+        self.lever = world.lever_arms if broad_phase else None
+        self.query_distance = max_distance + (
+            BROAD_PHASE_REACH_M if self.lever is not None else 0.0
+        )
+        self._threshold = max_distance + BROAD_PHASE_MARGIN_M
+        self._q0 = np.zeros((R, world.n))
+        self._c0 = np.zeros((R, 3))
+        self._d0 = np.full(R, -math.inf)  # no query yet: never skip
+        self.queries = 0
+        self.skipped = 0
+
+    def __call__(self, k: int, q: FloatArray) -> None:
+        T = self.positions.shape[0]
+        if not 0 <= k < T:
+            raise ModelError(f"step {k} is outside the {T} steps of human motion given")
+        world, centres = self.world, self.positions[k]
+        row = self.series[k]
+        normals = self._scratch if self.normals is None else self.normals[k]
+        lever = self.lever
+        if lever is not None:
+            moved = np.abs(q - self._q0) @ lever  # (R,) m of robot motion since each query
+            shift = np.sqrt(((centres - self._c0) ** 2).sum(axis=1))
+            skip = (self._d0 - moved - shift) > self._threshold
+        else:
+            skip = np.zeros(world.n_regions, dtype=bool)
+        if skip.all():
+            row.fill(self.max_distance)
+            normals.fill(0.0)
+            self.skipped += int(skip.size)
+            return
+        if not world.holds(q):
+            world.set_configuration(q)
+        world.move_human_unchecked(centres)
+        for r in range(world.n_regions):
+            if skip[r]:
+                row[r] = self.max_distance
+                normals[r] = 0.0
+                self.skipped += 1
+                continue
+            self._d0[r] = world.closest_links(
+                r, self.max_distance, self.query_distance, row[r], normals[r]
+            )
+            self._q0[r] = q
+            self._c0[r] = centres[r]
+            self.queries += 1
+
+
+def world_logger(
+    world: PyBulletWorld,
+    human_true_positions: ArrayLike,
+    *,
+    max_distance: float = DEFAULT_MAX_DISTANCE_M,
+    normals: FloatArray | None = None,
+    broad_phase: bool = True,
+) -> tuple[OnStep, FloatArray]:
+    """An ``on_step(k, q)`` hook for ``loop.run`` and the (T, R, L) array it fills, m;
+    ``normals`` (T, R, L, 3), if given, receives the contact normals (sphere toward link).
+
+    At step k it brings the robot to q (unless the world already holds q, as with the
+    dynamic plant, whose velocities a reset would erase), moves the spheres to the TRUE
+    positions ``human_true_positions[k]`` ((T, R, 3) m) and stores the distances of every
+    robot link (the base first) in row k; ``broad_phase`` skips the queries of regions that
+    provably have no link within ``max_distance`` (module doc; the rows are the same).
+    Rows of steps not (yet) run are NaN: read the rows with ``geometric_extra``.
+    """
+    positions = np.asarray(human_true_positions, dtype=np.float64)
+    if positions.ndim != 3 or positions.shape[1:] != (world.n_regions, 3):
+        raise ModelError(
+            f"human positions must have shape (T, {world.n_regions}, 3) m, got {positions.shape}"
+        )
+    if not np.all(np.isfinite(positions)):
+        raise ModelError("human positions must be finite (m)")
+    if not (math.isfinite(max_distance) and max_distance > 0.0):
+        raise ModelError(f"max_distance must be finite and > 0 m, got {max_distance}")
+    logger = WorldLogger(world, positions, float(max_distance), normals, broad_phase)
+    return logger, logger.series
+
+
+def geometric_extra(
+    series: FloatArray,
+    region_ids: Sequence[str],
+    steps: int,
+    link_names: Sequence[str] | None = None,
+    max_distance: float = DEFAULT_MAX_DISTANCE_M,
+) -> dict[str, FloatArray]:
+    """Series of the first ``steps`` rows of a (T, R, L) array of ``world_logger``:
+
+    - ``geom_d.<region id>`` (steps,) m: the minimum over every link;
+    - ``geom_link_d.<region id>@<link>`` (steps,) m: one per link that came closer than
+      ``max_distance`` to the region during those steps (the contact checks name the link).
+
+    ModelError if one of those rows was never logged."""
+    if series.ndim == 2:
+        series = series[:, :, None]
+    if series.ndim != 3 or series.shape[1] != len(region_ids) or not 0 <= steps <= len(series):
+        raise ModelError(
+            f"a ({steps}+, {len(region_ids)}, links) distance series is needed for regions "
+            f"{list(region_ids)}, got shape {series.shape}"
+        )
+    links = list(link_names or [f"link{i}" for i in range(series.shape[2])])
+    if len(links) != series.shape[2]:
+        raise ModelError(f"{series.shape[2]} links in the distance series, {len(links)} names")
+    head = series[:steps]
+    missing = np.flatnonzero(np.isnan(head).any(axis=(1, 2)))
+    if missing.size:
+        raise ModelError(
+            f"geometric distances were not logged at {missing.size} of {steps} steps "
+            f"(first: step {int(missing[0])}); pass the hook to loop.run as on_step"
+        )
+    out = {
+        f"{GEOM_SERIES_PREFIX}{rid}": _frozen(head[:, r].min(axis=1))
+        for r, rid in enumerate(region_ids)
+    }
+    for r, rid in enumerate(region_ids):
+        for i, link in enumerate(links):
+            s = head[:, r, i]
+            if s.size and float(s.min()) < max_distance:
+                out[f"{LINK_SERIES_PREFIX}{rid}@{link}"] = _frozen(s.copy())
+    return out
+
+
+@dataclass
+class PyBulletSession:
+    """A world, its plant and its logging hook for one run; close it (or use ``with``)."""
+
+    world: PyBulletWorld
+    plant: Plant
+    on_step: OnStep
+    distances: FloatArray  # (T, R, L) m, filled by on_step
+    region_ids: tuple[str, ...]
+    max_distance: float = DEFAULT_MAX_DISTANCE_M
+    normals: FloatArray | None = None  # (T, R, L, 3), filled by on_step
+    _closed: bool = field(default=False, repr=False)
+
+    def extra(self, steps: int) -> dict[str, FloatArray]:
+        """Series for ``RunLog.extra``, each (steps,): ``geom_d.<region id>`` and
+        ``geom_link_d.<region id>@<link>`` (m, see ``geometric_extra``) and, with
+        the dynamic plant, ``dyn.saturated`` (1 where a motor hit its force limit during the
+        step to k + 1) and ``dyn.tracking_error_rad_s`` (max |qdot - target| after it)."""
+        out = geometric_extra(
+            self.distances, self.region_ids, steps, self.world.link_names, self.max_distance
+        )
+        normals = self.normals
+        if normals is not None:
+            for r, rid in enumerate(self.region_ids):
+                for i, link in enumerate(self.world.link_names):
+                    if f"{LINK_SERIES_PREFIX}{rid}@{link}" not in out:
+                        continue
+                    for c, axis in enumerate("xyz"):
+                        out[f"{LINK_NORMAL_PREFIX}{rid}@{link}.{axis}"] = _frozen(
+                            normals[:steps, r, i, c].copy()
+                        )
+        if isinstance(self.plant, DynamicPlant):
+            for key, values in (
+                ("dyn.saturated", [float(s) for s in self.plant.saturated]),
+                ("dyn.tracking_error_rad_s", self.plant.tracking_error),
+            ):
+                a = np.zeros(steps)  # the last step may end the run before a plant step
+                m = min(steps, len(values))
+                a[:m] = values[:m]
+                out[key] = _frozen(a)
+        return out
+
+    def close(self) -> None:
+        self.world.close()
+
+    def __enter__(self) -> PyBulletSession:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def open_session(
+    cell: Cell,
+    human_true_positions: ArrayLike,
+    *,
+    mode: str | None = None,
+    max_distance: float = DEFAULT_MAX_DISTANCE_M,
+    broad_phase: bool = True,
+) -> PyBulletSession:
+    """A fresh world of ``cell`` with the plant of ``mode`` (default: the cell's
+    ``sim.mode``) and a hook logging distances to ``human_true_positions`` (T, R, 3) m,
+    regions in the cell's order. The broad phase (module doc) is off in the dynamic
+    simulation of a robot with locked joints (their position motors let them move)."""
+    mode = cell.spec.sim.mode if mode is None else mode
+    if mode not in _MODES:
+        raise ModelError(f"sim.mode must be one of {list(_MODES)}, got {mode!r}")
+    world = PyBulletWorld.from_cell(cell, gravity=mode == "dynamic")
+    try:
+        T = np.asarray(human_true_positions).shape[0]
+        normals = np.zeros((T, world.n_regions, len(world.link_names), 3))
+        rigid = mode == "kinematic" or not cell.robot.locked
+        on_step, series = world_logger(
+            world, human_true_positions, max_distance=max_distance, normals=normals,
+            broad_phase=broad_phase and rigid,
+        )  # fmt: skip
+        return PyBulletSession(
+            world,
+            make_plant(world, mode),
+            on_step,
+            series,
+            tuple(r.id for r in cell.regions),
+            max_distance,
+            normals,
+        )
+    except BaseException:
+        world.close()
+        raise
+
+
+def run_in_pybullet(
+    spec: RunSpec,
+    safety: SafetyFilter,
+    human: HumanTrack,
+    cell: Cell,
+    *,
+    mode: str | None = None,
+    max_distance: float = DEFAULT_MAX_DISTANCE_M,
+    progress: Callable[[int], None] | None = None,
+) -> RunLog:
+    """``loop.run`` in a fresh PyBullet world of ``cell``; the returned log's ``extra``
+    holds the series of ``PyBulletSession.extra`` (``geom_d.<region id>`` and so on)."""
+    with open_session(cell, human.true_position, mode=mode, max_distance=max_distance) as s:
+        log = run(spec, safety, human, s.plant, on_step=s.on_step, progress=progress)
+        log.extra.update(s.extra(log.steps))
+    return log
