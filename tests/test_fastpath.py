@@ -276,3 +276,68 @@ def _assert_close(a: Any, b: Any, path: str) -> None:
         assert abs(a - b) <= TOL * max(1.0, abs(b)), (path, a, b)
     else:
         assert a == b, (path, a, b)
+
+
+def test_broad_phase_barrier_equals_every_ellipse() -> None:
+    """``stages.barrier_near`` skips pairs beyond their covering's extent: h and the weights
+    are those of evaluating every ellipse, on random states near, at and beyond the edges."""
+    from isocert.safety.stages import barrier_near
+    from isocert.safety.zcbf import barrier_terms
+
+    rng = np.random.default_rng(11)
+    P, m = 400, 30
+    D = rng.uniform(0.0, 0.3, (P, m))
+    a = rng.uniform(0.01, 0.1, (P, m))
+    V = rng.uniform(-1.0, 0.5, (P, m))
+    b = rng.uniform(0.05, 0.5, (P, m))
+    d = rng.uniform(-0.05, 0.8, P)
+    v = rng.uniform(-2.5, 1.5, P)
+    edge = (D + a).max(axis=1)
+    d[:50] = edge[:50]  # exactly on the outer extent: h = 0 either way, not skipped wrongly
+    # just inside the tip of the ellipse that reaches farthest: h > 0, must not be skipped
+    tip = (D + a).argmax(axis=1)[50:100]
+    rows = np.arange(50, 100)
+    d[50:100] = edge[50:100] - 1e-6 * a[rows, tip]
+    v[50:100] = V[rows, tip]
+    got, want = barrier_near(d, v, D, V, a, b), barrier_terms(d, v, D, V, a, b)
+    for name in ("h", "w_d", "w_v", "inside"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    near = (d <= edge) & (v >= (V - b).min(axis=1)) & (v <= (V + b).max(axis=1))
+    assert 0.2 * P < (~near).sum() < 0.8 * P  # both branches ran
+    assert want.inside[50:100].all()
+
+
+def test_broad_phase_paths_equal_the_plain_barrier(
+    cell: Cell, cache: CoveringCache, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Both hot paths, each with its broad phase, against the reference evaluating every
+    ellipse of every pair (``barrier_terms``), on random states with 20 pairs, far and near."""
+    import isocert.safety.filter as filter_module
+    from isocert.safety.zcbf import barrier_terms
+
+    pairs = _pairs(5, 4)
+    settings = FilterSettings(gamma=15.0)
+    fast = _filter(cell, pairs, dataclasses.replace(settings, hot_path="fast"), cache, "daqp")
+    near = _filter(cell, pairs, dataclasses.replace(settings, hot_path="numpy"), cache, "daqp")
+    plain = _filter(cell, pairs, dataclasses.replace(settings, hot_path="numpy"), cache, "daqp")
+    ids = [cell.robot.frame_id(f) for f in UR5_POINTS]
+    rng = np.random.default_rng(5)
+    active_but_far = 0
+    for i in range(120):
+        q = Q0 + rng.uniform(-0.3, 0.3, 6)
+        qdot = rng.uniform(-1.7, 1.7, 6)
+        spread = rng.choice([0.15, 0.6])
+        hp = np.array([0.49, -0.12, 0.43]) + rng.uniform(-spread, spread, (4, 3))
+        hv = rng.uniform(-1.0, 1.0, (4, 3))
+        ha = rng.uniform(-3.0, 3.0, (4, 3))
+        xdd = rng.uniform(-3.0, 3.0, 3)
+        kin = cell.robot.point_kinematics(q, qdot, ids)
+        a = fast.step(kin, q, qdot, 0, xdd, hp, hv, ha)
+        b = near.step(kin, q, qdot, 0, xdd, hp, hv, ha)
+        with monkeypatch.context() as mp:
+            mp.setattr(filter_module, "barrier_near", barrier_terms)
+            c = plain.step(kin, q, qdot, 0, xdd, hp, hv, ha)
+        _assert_same(a, c, f"fast step {i}")
+        _assert_same(b, c, f"numpy step {i}")
+        active_but_far += int((c.active & (c.h == 0.0)).sum())
+    assert active_but_far > 0  # pairs within d_max yet outside every ellipse were met

@@ -319,6 +319,7 @@ def rows_kernel(
     ss: FloatArray,
     slot: IntArray,
     store: FloatArray,
+    extent: FloatArray,
     ri: IntArray,
     ha: FloatArray,
     cfg: FloatArray,
@@ -333,8 +334,10 @@ def rows_kernel(
 ) -> tuple[int, int, int, bool, int]:
     """Barrier, rows, hazards and the QP rows of one active step (``SafetyFilter.step``).
 
-    store (K, 4, m): normalised D, a, V, b per slot; ha (R, 3) human accelerations; cfg:
-    gamma, dt. Outputs: fl[1] inside, fl[2] enforced; out (3, P) h, u_a_h, centripetal;
+    store (K, 4, m): normalised D, a, V, b per slot; extent (K, 3) of each slot's ellipses,
+    normalised: max(D + a), min(V - b), max(V + b) (pairs beyond it skip the m ellipses,
+    ``isocert.safety.stages``); ha (R, 3) human accelerations; cfg: gamma, dt.
+    Outputs: fl[1] inside, fl[2] enforced; out (3, P) h, u_a_h, centripetal;
     lower_all (P,), phi_all (P, n) the full rows (INACTIVE where unused); qp_C[:k] and
     qp_lower[n:n + k] the k rows with a lower bound > INACTIVE, qp_upper[n:n + k] = 1e30.
 
@@ -357,7 +360,15 @@ def rows_kernel(
         h = 0.0
         wd = 0.0
         wv = 0.0
-        for i in range(m):
+        # Broad phase: a state beyond the covering's extent (extent[s]: max D + a, min V - b,
+        # max V + b, normalised; 1e-9 relative slack for rounding) is outside every
+        # ellipse, every h_i is 0: the loop would add nothing.
+        far = (
+            d > extent[s, 0] * db * (1.0 + 1e-9)
+            or v < extent[s, 1] * w - 1e-9 * w * (1.0 + abs(extent[s, 1]))
+            or v > extent[s, 2] * w + 1e-9 * w * (1.0 + abs(extent[s, 2]))
+        )
+        for i in range(0 if far else m):
             D = store[s, 0, i] * db
             a = store[s, 1, i] * db
             V = store[s, 2, i] * w

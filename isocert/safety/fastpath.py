@@ -28,14 +28,16 @@ file or NUMBA_CACHE_DIR): the first run in a fresh environment compiles for a fe
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from isocert.safety import covering as _cov
 from isocert.safety import fastkernels as fk
+from isocert.safety.filter import make_result
 from isocert.safety.qp import DaqpBackend, QpProblem
+from isocert.safety.stages import PairBounds, StepArrays
 from isocert.safety.zcbf import PairGeometry
 
 if TYPE_CHECKING:
@@ -44,16 +46,6 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 REASONS = fk.REASONS
-
-
-def _result(**fields: Any) -> FilterResult:
-    """A ``FilterResult`` without the frozen dataclass's per-field ``object.__setattr__``
-    (2-3 us a step, 10 % of the compiled step): same class, same fields, still frozen."""
-    from isocert.safety.filter import FilterResult
-
-    r = object.__new__(FilterResult)
-    r.__dict__.update(fields)
-    return r
 
 
 class FastFilter:
@@ -93,6 +85,7 @@ class FastFilter:
         self.m = owner.cache.n
         self.codes = np.zeros(0, dtype=np.int64)
         self.store = np.zeros((0, 4, self.m))
+        self.extent = np.zeros((0, 3))
         n, P = self.n, self.P
         self.slot = np.zeros(P, dtype=np.int64)
         self.key = np.zeros((P, 5), dtype=np.int64)
@@ -122,8 +115,10 @@ class FastFilter:
         if i < len(self.codes) and self.codes[i] == code:
             return
         entry = np.stack([nc.D, nc.a, nc.V, nc.b])[None]
+        ext = np.array([[(nc.D + nc.a).max(), (nc.V - nc.b).min(), (nc.V + nc.b).max()]])
         self.codes = np.insert(self.codes, i, code)
         self.store = np.concatenate([self.store[:i], entry, self.store[i:]])
+        self.extent = np.concatenate([self.extent[:i], ext, self.extent[i:]])
 
     def _resolve_slots(self, ss: FloatArray) -> bool:
         """Fill the store for every pair without a slot; False if a key is beyond the
@@ -143,7 +138,7 @@ class FastFilter:
         human_position: FloatArray,
         human_velocity: FloatArray,
         true_radius: bool,
-    ) -> tuple[PairGeometry, FloatArray, FloatArray, FloatArray, FloatArray]:
+    ) -> PairBounds:
         """``SafetyFilter.pair_bounds`` compiled (the loop's logging and checks use it)."""
         P, n = self.P, self.n
         geo = np.empty((10, P))
@@ -155,7 +150,7 @@ class FastFilter:
             self.true_radius if true_radius else self.radius, self.cfg, geo, uJ, ss,
         )  # fmt: skip
         g = PairGeometry(geo[0], geo[1], geo[2], geo[3:6].T, geo[6:9].T, geo[9] != 0.0)
-        return g, uJ, ss[0], ss[1], ss[2]
+        return PairBounds(g, uJ, ss[0], ss[1], ss[2])
 
     # -- one step ----------------------------------------------------------------------
 
@@ -226,24 +221,20 @@ class FastFilter:
             if nominal:
                 x = np.zeros(n)
                 fk.finish_kernel(x, fk.OPTIMAL, box, geo, uJ, ss, fl, geo, self.gcfg)
-            return _result(
-                qddot=x, d=geo[0], v_rel=geo[1], h=zeros, v_max=ss[1], a_max=ss[2],
-                active=fl[0], inside=fl[1], slack=zeros, fallback=False, fallback_pair=-1,
-                fallback_reason="", infeasible=nominal != 0, outside_covering=False,
-                a_max_clipped=clipped, status=fk.STATUS[nominal],
-            )  # fmt: skip
+            common = StepArrays(
+                geo[0], geo[1], zeros, ss[1], ss[2], fl[0], fl[1], False, clipped
+            )  # stage "classify" did not run: inside is all False
+            return make_result(x, zeros, common, infeasible=nominal != 0, status=fk.STATUS[nominal])
         if missing and not self._resolve_slots(ss):
             return None
         out = np.empty((3, P))
         brake, reason, k, outside, worst = fk.rows_kernel(
-            geo, uJ, ss, self.slot, self.store, self.ri, human_acceleration, self.rcfg,
+            geo, uJ, ss, self.slot, self.store, self.extent, self.ri, human_acceleration,
+            self.rcfg,
             f._previous_infeasible, fl, out, self.C, self.upper, self.lower, self.row_lower,
             self.phi,
         )  # fmt: skip
-        common: dict[str, Any] = dict(
-            d=geo[0], v_rel=geo[1], h=out[0], v_max=ss[1], a_max=ss[2], active=fl[0],
-            inside=fl[1], outside_covering=outside, a_max_clipped=clipped,
-        )  # fmt: skip
+        common = StepArrays(geo[0], geo[1], out[0], ss[1], ss[2], fl[0], fl[1], outside, clipped)
         lb, ub = box[0], box[1]
         if brake >= 0:
             f._previous_infeasible = False
@@ -267,7 +258,4 @@ class FastFilter:
             return f._brake(
                 exit_pair, uJ, lb, ub, infeasible, "predicted to leave S", status, common
             )
-        return _result(
-            qddot=x, slack=slack, fallback=False, fallback_pair=-1, fallback_reason="",
-            infeasible=infeasible, status=status, **common,
-        )  # fmt: skip
+        return make_result(x, slack, common, infeasible=infeasible, status=status)

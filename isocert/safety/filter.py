@@ -23,9 +23,8 @@ the loop and never returns NaN: a failed solve falls back too.
 
 from __future__ import annotations
 
-import math
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -36,9 +35,17 @@ from isocert.model.robot import PointKinematics
 from isocert.safety.covering import Covering, CoveringCache
 from isocert.safety.qp import INACTIVE, QpBackend, QpProblem, QpSolution
 from isocert.safety.safeset import Braking, Kind, SafeSetParams, make_safe_set
+from isocert.safety.stages import (
+    PairBounds,
+    StepArrays,
+    barrier_near,
+    classify,
+    hazard_reason,
+    predicted_exit,
+)
 from isocert.safety.zcbf import (
+    BarrierTerms,
     PairGeometry,
-    barrier_terms,
     cbf_rows,
     pair_geometry,
     relative_acceleration,
@@ -235,89 +242,61 @@ class SafetyFilter:
         human_velocity: FloatArray,
         human_acceleration: FloatArray,
     ) -> FilterResult:
-        """``step`` in NumPy: the reference implementation (hot path "numpy")."""
+        """``step`` in NumPy: the reference implementation (hot path "numpy"), in the named
+        stages of ``isocert.safety.stages``: bounds, sets, rows, classify, solve, guard."""
         s, pr = self.settings, self.pairs
         lb, ub = self.boxes(q, qdot)
         J_task = kin.jacobian[task_point]
-        problem_base = (J_task, xdd_des - kin.drift[task_point])
+        target = xdd_des - kin.drift[task_point]
         P = len(pr.radius)
         if P == 0:
-            return self._solve_only(problem_base, lb, ub)
-
-        geo, uJ, u_drift, v_max, a_max = self.pair_bounds_reference(
-            kin, qdot, human_position, human_velocity
-        )
+            return self._solve_only(J_task, target, lb, ub)
+        # bounds
+        bounds = self.pair_bounds_reference(kin, qdot, human_position, human_velocity)
+        geo, uJ, u_drift, v_max, a_max = bounds
+        # sets
         sets = [self.safe_set(p, float(v_max[p]), float(a_max[p])) for p in range(P)]
         d_max = np.array([params.d_max for params in sets])
+        clipped = any(params.a_max_clipped for params in sets)
         if not s.enabled or not (self._previous_infeasible or np.any(geo.d <= d_max)):
             # Monitor only (the baselines), or no pair within d_max: no row can act, so the
             # result is the nominal QP; the covering and the barrier are not evaluated (h is
             # reported as 0 for pairs beyond d_max).
-            nominal = self._solve_only(problem_base, lb, ub)
             zeros = np.zeros(P)
-            return replace(
-                nominal, d=geo.d, v_rel=geo.v, h=zeros, v_max=v_max, a_max=a_max,
-                active=geo.d <= d_max, inside=np.zeros(P, dtype=bool), slack=zeros,
-                a_max_clipped=any(params.a_max_clipped for params in sets),
+            common = StepArrays(
+                geo.d, geo.v, zeros, v_max, a_max, geo.d <= d_max, np.zeros(P, dtype=bool),
+                False, clipped,
             )  # fmt: skip
+            return self._solve_nominal(J_task, target, lb, ub, common)
+        # rows
         u_a_h = np.einsum("pi,pi->p", geo.u_s, human_acceleration[pr.region_index])
-
-        covs = [self.cache.scaled(params) for params in sets]
-        self.coverings[:] = covs
-        clipped = any(params.a_max_clipped for params in sets)
-        if P == 1:  # no copies: views of the one covering
-            D, V, A, B = covs[0].D[None], covs[0].V[None], covs[0].a[None], covs[0].b[None]
-        else:
-            D = np.stack([c.D for c in covs])
-            V, A, B = (np.stack([getattr(c, k) for c in covs]) for k in ("V", "a", "b"))
-        terms = barrier_terms(geo.d, geo.v, D, V, A, B)
+        terms = self._barrier(geo, sets)
         rows = cbf_rows(geo, terms, uJ, u_drift, u_a_h, s.gamma)
-
-        active = geo.d <= d_max
-        # Separating faster than the artificial edge v_up: outside the region S describes but
-        # not unsafe, so no row (the covering's overhang there would only hold the robot back).
+        # classify
         v_up = np.array([params.v_up for params in sets])
-        beyond = active & (geo.v > v_up) & (geo.d > 0.0) & ~geo.degenerate
-        enforced = active & ~beyond
-        # In contact and already separating: keep the task going, but never push again (the
-        # row v_rel(next step) >= 0). In contact and approaching: brake.
-        touching = active & (geo.d <= 0.0) & ~geo.degenerate
-        separating = touching & (geo.v >= 0.0)
-        hazard = enforced & (
-            (touching & ~separating) | geo.degenerate | (~terms.inside & (geo.v < 0.0) & ~touching)
-        )
-        outside = bool(np.any(active & ~terms.inside))
-        use_row = enforced & terms.inside & ~hazard & ~touching
+        cls = classify(geo, d_max, v_up, terms.inside)
+        use_row = cls.enforced & terms.inside & ~cls.hazard & ~cls.touching
         lower = np.where(use_row, rows.lower, INACTIVE)
         phi = rows.phi
-        if separating.any():
-            phi = np.where(separating[:, None], uJ, rows.phi)
+        if cls.separating.any():
+            # In contact and already separating: keep the task going, but never push again
+            # (the row v_rel(next step) >= 0).
+            phi = np.where(cls.separating[:, None], uJ, rows.phi)
             drift_rel = relative_acceleration(geo, u_drift, u_a_h)
-            lower = np.where(separating, -geo.v / s.dt - drift_rel, lower)
-        common = dict(
-            d=geo.d,
-            v_rel=geo.v,
-            h=terms.h,
-            v_max=v_max,
-            a_max=a_max,
-            active=active,
-            inside=terms.inside,
-            outside_covering=outside,
-            a_max_clipped=clipped,
-        )
-
-        if hazard.any() or self._previous_infeasible:
+            lower = np.where(cls.separating, -geo.v / s.dt - drift_rel, lower)
+        common = StepArrays(
+            geo.d, geo.v, terms.h, v_max, a_max, cls.active, terms.inside,
+            bool(np.any(cls.active & ~terms.inside)), clipped,
+        )  # fmt: skip
+        if cls.hazard.any() or self._previous_infeasible:
             # Most critical: a hazardous pair first, else the smallest barrier among active.
-            score = np.where(hazard, geo.d - 1e9, np.where(enforced, terms.h, np.inf))
-            reason = (
-                "after an infeasible step"
-                if not hazard.any()
-                else _hazard_reason(geo, terms.inside, int(np.argmin(score)))
-            )
+            score = np.where(cls.hazard, geo.d - 1e9, np.where(cls.enforced, terms.h, np.inf))
+            pair = int(np.argmin(score))
+            reason = hazard_reason(geo, pair) if cls.hazard.any() else "after an infeasible step"
             self._previous_infeasible = False
-            return self._brake(int(np.argmin(score)), uJ, lb, ub, False, reason, "skipped", common)
-
-        problem = QpProblem(J_task, problem_base[1], s.lam, phi, lower, lb, ub)
+            return self._brake(pair, uJ, lb, ub, False, reason, "skipped", common)
+        # solve
+        problem = QpProblem(J_task, target, s.lam, phi, lower, lb, ub)
         sol = self._solve(problem)
         infeasible = sol.status != "optimal"
         slack, qddot = sol.slack, sol.x
@@ -327,26 +306,30 @@ class SafetyFilter:
             self._previous_infeasible = True
             status = f"{sol.status}/relaxed {relaxed.status}"
             if relaxed.status != "optimal":
-                worst = int(np.argmin(np.where(enforced, terms.h, np.inf)))
+                worst = int(np.argmin(np.where(cls.enforced, terms.h, np.inf)))
                 return self._brake(worst, uJ, lb, ub, True, "relaxed QP failed", status, common)
             qddot, slack = relaxed.x, relaxed.slack
+        # guard
         qddot = np.clip(qddot, lb, ub)
         if s.discrete_guard:
-            exit_pair = _predicted_exit(geo, uJ, u_drift, u_a_h, qddot, sets, enforced, s.dt)
+            exit_pair = predicted_exit(geo, uJ, u_drift, u_a_h, qddot, sets, cls.enforced, s.dt)
             if exit_pair >= 0:
                 return self._brake(
                     exit_pair, uJ, lb, ub, infeasible, "predicted to leave S", status, common
                 )
-        return FilterResult(
-            qddot=qddot,
-            slack=slack,
-            fallback=False,
-            fallback_pair=-1,
-            fallback_reason="",
-            infeasible=infeasible,
-            status=status,
-            **common,  # type: ignore[arg-type]
-        )
+        return make_result(qddot, slack, common, infeasible=infeasible, status=status)
+
+    def _barrier(self, geo: PairGeometry, sets: list[SafeSetParams]) -> BarrierTerms:
+        """Stage "rows", first half: each pair's covering scaled from the cache, and the
+        barrier with the broad phase of ``stages.barrier_near``."""
+        covs = [self.cache.scaled(params) for params in sets]
+        self.coverings[:] = covs
+        if len(covs) == 1:  # no copies: views of the one covering
+            c = covs[0]
+            return barrier_near(geo.d, geo.v, c.D[None], c.V[None], c.a[None], c.b[None])
+        D = np.stack([c.D for c in covs])
+        V, A, B = (np.stack([getattr(c, k) for c in covs]) for k in ("V", "a", "b"))
+        return barrier_near(geo.d, geo.v, D, V, A, B)
 
     def _solve(self, problem: QpProblem, *, relaxed: bool = False) -> QpSolution:
         """The back end's answer; an exception inside a solver becomes a failed solve, which
@@ -367,19 +350,13 @@ class SafetyFilter:
         infeasible: bool,
         reason: str,
         status: str,
-        common: dict[str, object],
+        common: StepArrays,
     ) -> FilterResult:
         """Maximum braking along u_s of ``pair`` within the boxes (docs/method.md section 6)."""
-        return FilterResult(
-            qddot=np.where(uJ[pair] > 0.0, ub, lb),
-            slack=np.zeros(uJ.shape[0]),
-            fallback=True,
-            fallback_pair=pair,
-            fallback_reason=reason,
-            infeasible=infeasible,
-            status=status,
-            **common,  # type: ignore[arg-type]
-        )
+        return make_result(
+            np.where(uJ[pair] > 0.0, ub, lb), np.zeros(uJ.shape[0]), common,
+            fallback_pair=pair, fallback_reason=reason, infeasible=infeasible, status=status,
+        )  # fmt: skip
 
     def pair_bounds(
         self,
@@ -389,12 +366,13 @@ class SafetyFilter:
         human_velocity: FloatArray,
         *,
         true_radius: bool = False,
-    ) -> tuple[PairGeometry, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Geometry and the bounds along u_s of every pair (eqs. 7-13).
+    ) -> PairBounds:
+        """Geometry and the bounds along u_s of every pair (eqs. 7-13), stage "bounds".
 
-        Returns (geometry, u_s^T J (P, n), u_s . Jdot qdot (P,) m/s^2, v_max (P,) m/s,
-        a_max (P,) m/s^2). Used for control (estimated human, radii with the sensing margin)
-        and for checks (true human, ``true_radius``).
+        Returns ``stages.PairBounds`` (geo, uJ (P, n), u_drift (P,) m/s^2, v_max (P,) m/s,
+        a_max (P,) m/s^2; a NamedTuple, so unpacking by position still works). Used for
+        control (estimated human, radii with the sensing margin) and for checks (true human,
+        ``true_radius``).
         """
         if self._fast is not None:
             return self._fast.pair_bounds(kin, qdot, human_position, human_velocity, true_radius)
@@ -410,7 +388,7 @@ class SafetyFilter:
         human_velocity: FloatArray,
         *,
         true_radius: bool = False,
-    ) -> tuple[PairGeometry, FloatArray, FloatArray, FloatArray, FloatArray]:
+    ) -> PairBounds:
         """``pair_bounds`` in NumPy: the reference implementation (hot path "numpy")."""
         pr = self.pairs
         ci, ri = pr.point_index, pr.region_index
@@ -426,7 +404,7 @@ class SafetyFilter:
             a_max = u_drift + abs_uJ @ self.qddot_max
         else:
             a_max = u_drift + (abs_uJ * self._braking_room(uJ, qdot)).sum(axis=1)
-        return geo, uJ, u_drift, v_max, a_max
+        return PairBounds(geo, uJ, u_drift, v_max, a_max)
 
     def safe_set(self, pair: int, v_max: float, a_max: float) -> SafeSetParams:
         """The safe set of one pair for the given bounds, with the run's settings."""
@@ -452,74 +430,50 @@ class SafetyFilter:
         room = (self.qdot_max - direction * qdot) / self.settings.dt
         return np.clip(room, 0.0, self.qddot_max)
 
-    def _solve_only(
-        self, base: tuple[FloatArray, FloatArray], lb: FloatArray, ub: FloatArray
-    ) -> FilterResult:
+    def _solve_nominal(
+        self, J_task: FloatArray, target: FloatArray, lb: FloatArray, ub: FloatArray,
+        common: StepArrays,
+    ) -> FilterResult:  # fmt: skip
+        """The task QP without rows (stage "solve" alone), clipped to the boxes; zeros
+        (clipped) if the solve fails."""
         n = lb.shape[0]
         problem = QpProblem(
-            base[0], base[1], self.settings.lam, np.zeros((0, n)), np.zeros(0), lb, ub
+            J_task, target, self.settings.lam, np.zeros((0, n)), np.zeros(0), lb, ub
         )
         sol = self._solve(problem)
-        qddot = np.clip(sol.x, lb, ub) if sol.status == "optimal" else np.clip(np.zeros(n), lb, ub)
-        zeros = np.zeros(0)
-        return FilterResult(
-            qddot=qddot,
-            d=zeros,
-            v_rel=zeros,
-            h=zeros,
-            v_max=zeros,
-            a_max=zeros,
-            active=np.zeros(0, dtype=bool),
-            inside=np.zeros(0, dtype=bool),
-            slack=zeros,
-            fallback=False,
-            fallback_pair=-1,
-            fallback_reason="",
-            infeasible=sol.status != "optimal",
-            outside_covering=False,
-            a_max_clipped=False,
-            status=sol.status,
-        )
+        ok = sol.status == "optimal"
+        qddot = np.clip(sol.x if ok else np.zeros(n), lb, ub)
+        zeros = np.zeros(common.d.shape[0])
+        return make_result(qddot, zeros, common, infeasible=not ok, status=sol.status)
+
+    def _solve_only(
+        self, J_task: FloatArray, target: FloatArray, lb: FloatArray, ub: FloatArray
+    ) -> FilterResult:
+        zeros, none = np.zeros(0), np.zeros(0, dtype=bool)
+        empty = StepArrays(zeros, zeros, zeros, zeros, zeros, none, none, False, False)
+        return self._solve_nominal(J_task, target, lb, ub, empty)
 
 
-def _hazard_reason(geo: PairGeometry, inside: NDArray[np.bool_], p: int) -> str:
-    if geo.degenerate[p]:
-        return "coincident centres"
-    if geo.d[p] <= 0.0:
-        return "contact"
-    return "outside the covering while approaching"
-
-
-def _predicted_exit(
-    geo: PairGeometry,
-    uJ: FloatArray,
-    u_drift: FloatArray,
-    u_a_h: FloatArray,
+def make_result(
     qddot: FloatArray,
-    sets: list[SafeSetParams],
-    active: NDArray[np.bool_],
-    dt: float,
-) -> int:
-    """The first active pair whose state one step ahead under ``qddot`` leaves the true S
-    (v < -B(d), or contact faster than v_PFL), or -1.
-
-    The ZCBF guarantee is continuous-time; at 2 ms steps next to the person (braking
-    distances of 2-4 cm) one step can cross the braking curve. This look-ahead turns that
-    step into maximum braking instead (semi-implicit Euler, as the plant)."""
-    accel = relative_acceleration(geo, uJ @ qddot + u_drift, u_a_h)
-    v_next = geo.v + accel * dt
-    d_next = geo.d + v_next * dt
-    for p in np.flatnonzero(active):
-        if v_next[p] < -_bound(sets[p], float(d_next[p])):
-            return int(p)
-    return -1
-
-
-def _bound(p: SafeSetParams, d: float) -> float:
-    """B(d) of ``isocert.safety.safeset.braking_bound`` for one distance, in plain floats."""
-    d = max(d, 0.0)
-    if p.braking == "paper":
-        c = p.v_star + math.sqrt(2.0 * p.a_max * d)
-    else:
-        c = math.sqrt(p.v_star * p.v_star + 2.0 * p.a_max * d)
-    return max(p.v_pfl, min(p.v_cap, c))
+    slack: FloatArray,
+    common: StepArrays,
+    *,
+    fallback_pair: int = -1,
+    fallback_reason: str = "",
+    infeasible: bool,
+    status: str,
+) -> FilterResult:
+    """The one place a ``FilterResult`` is built (both hot paths): ``fallback`` is
+    ``fallback_pair >= 0``. Built without the frozen dataclass's per-field
+    ``object.__setattr__`` (2-3 us a step): same class, same fields, still frozen."""
+    r = object.__new__(FilterResult)
+    r.__dict__.update(
+        qddot=qddot, d=common.d, v_rel=common.v_rel, h=common.h, v_max=common.v_max,
+        a_max=common.a_max, active=common.active, inside=common.inside, slack=slack,
+        fallback=fallback_pair >= 0, fallback_pair=fallback_pair,
+        fallback_reason=fallback_reason, infeasible=infeasible,
+        outside_covering=common.outside_covering, a_max_clipped=common.a_max_clipped,
+        status=status,
+    )  # fmt: skip
+    return r
