@@ -32,26 +32,38 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import multiprocessing
 import os
 import time
-import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
-from isocert.errors import CellError, ModelError
+from isocert.errors import ModelError
 from isocert.evidence.stress_stats import violation_summary
-from isocert.files import atomic_write
+
+# The parts of the stress test, each in its own module (re-exported here): drawing the
+# variants, the executors, the aggregates and output files.
+from isocert.jobs.stress_draw import START_CLEARANCE_M, draw_bound
+from isocert.jobs.stress_draw import draw_variants as draw_variants
+from isocert.jobs.stress_exec import DASK_WORKER_CONFIG as DASK_WORKER_CONFIG
+from isocert.jobs.stress_exec import run_dask, run_local
+from isocert.jobs.stress_output import QUANTILES as QUANTILES
+from isocert.jobs.stress_output import (
+    _neg,
+    _stats,
+    _strip_timing,
+    aggregate,
+    run_json,
+)
+from isocert.jobs.stress_output import stress_junit as stress_junit
+from isocert.jobs.stress_output import write_stress as write_stress
 from isocert.model.build import Cell, load_cell
 from isocert.model.cell import ViconMotionSpec, parse_cell
-from isocert.sim.runtime import PAD_BYTES, TRIM_BYTES, tune_malloc
+from isocert.sim.runtime import tune_malloc
 
 FloatArray = NDArray[np.float64]
 Executor = Literal["local", "dask"]
@@ -59,8 +71,6 @@ PlantKind = Literal["kinematic", "pybullet"]
 ProgressFn = Callable[[int, int], None]
 
 STRESS_VERSION = 1
-#: Quantiles of the reported distributions (inverted CDF: always a sampled value).
-QUANTILES = (0.5, 0.9, 0.99)
 
 
 @dataclass(frozen=True)
@@ -98,13 +108,6 @@ def cell_takes(cell: Cell) -> tuple[Take, ...]:
             max_gap=m.max_gap,
         ),
     )
-
-
-#: Clearance between every region sphere and every control-point sphere at t = 0 [m]: no
-#: sample starts in contact (a contact at t = 0 has no impact the robot could have avoided).
-START_CLEARANCE_M = 0.05
-#: Redraws of a sample whose person starts too close to the robot before giving up.
-MAX_START_REDRAWS = 50
 
 
 @dataclass(frozen=True)
@@ -223,7 +226,7 @@ class SampleOutcome:
             "person_peak_speed_m_s": self.person_peak_speed_m_s,
             "person_peak_acceleration_m_s2": self.person_peak_acceleration_m_s2,
             "inside_bound": self.inside_bound,
-            "runs": [_run_json(r, timings) for r in self.runs],
+            "runs": [run_json(r, timings) for r in self.runs],
         } | ({"wall_time_s": self.wall_s} if timings else {})
 
 
@@ -251,7 +254,7 @@ class StressResult:
             "cell": self.cell,
             "path": self.path,
             "settings": self.settings.to_json(),
-            "aggregate": _aggregate(self),
+            "aggregate": aggregate(self),
             **violation_summary(self),  # runs_total, violations, the 95 % bound (issue 13)
             "worst": [
                 {
@@ -277,199 +280,6 @@ class StressResult:
 
 
 # --------------------------------------------------------------------------- drawing variants
-
-
-def draw_variants(cell: Cell, settings: StressSettings) -> list[tuple[int, str, dict[str, Any]]]:
-    """(seed, kind, cell file content) of every sample, in index order (module docstring)."""
-    from isocert.sim.scenario import build_reference, task_frame_index
-
-    frame_ids, task_point = task_frame_index(cell)
-    reference = build_reference(cell, frame_ids, task_point)
-    dt = cell.spec.controller.dt
-    path = reference.sample_many(np.arange(0.0, reference.duration_s + dt, dt))[0]  # (T, 3)
-    takes = [_TakeInfo.read(t, cell) for t in settings.takes]
-    base = cell.spec.model_dump(mode="json")
-    base["robot"]["urdf"] = str(cell.urdf_path)
-    base["sim"]["methods"] = ["zcbf"]
-    base["sim"]["duration"] = settings.duration_s
-    base["safety"]["gamma"] = list(settings.gammas)
-    offsets = _offsets(cell)
-    out = []
-    children = np.random.SeedSequence(settings.seed).spawn(settings.samples)
-    for index, child in enumerate(children):
-        rng = np.random.default_rng(child)
-        for _ in range(MAX_START_REDRAWS):
-            seed = int(rng.integers(0, 2**31 - 1))
-            if takes and rng.random() < settings.recorded_fraction:
-                take = takes[int(rng.integers(0, len(takes)))]
-                kind, motion = take.name, take.motion(rng, path, settings)
-            else:
-                kind, motion = "random_reaching", _reaching(rng, path, settings, seed, offsets)
-            variant = json.loads(json.dumps(base))
-            variant["human"]["motion"] = motion
-            variant["sim"]["seed"] = seed
-            if _start_clear(cell, variant, seed, settings.start_clearance_m):
-                break
-        else:
-            raise ModelError(
-                f"stress: sample {index}: {MAX_START_REDRAWS} draws all started the person "
-                f"within {settings.start_clearance_m} m of a control point; widen the reaching "
-                "box (reaching_margin_m) or move the task path"
-            )
-        variant["name"] = f"{cell.spec.name[:32]}-stress-{settings.seed}-{index}"  # a safe name
-        out.append((seed, kind, variant))
-    return out
-
-
-def draw_bound(cell: Cell) -> dict[str, float]:
-    """The declared human acceleration bound of ``cell`` as a StressSettings field."""
-    return {"human_max_acceleration_m_s2": float(cell.spec.human.max_acceleration)}
-
-
-def _start_clear(cell: Cell, variant: dict[str, Any], seed: int, clearance: float) -> bool:
-    """Every region sphere starts at least ``clearance`` m from every control-point sphere
-    (at the robot's initial configuration)."""
-    from isocert.sim.scenario import motion_source
-
-    try:
-        v = dataclasses.replace(cell, spec=parse_cell(variant, str(cell.path)))
-        source = motion_source(v, seed)
-        at0 = source.sample(np.zeros(1)).position[0]  # (R, 3), the source's order
-    except (CellError, ModelError):
-        return True  # the run itself reports the problem
-    ids = [c.frame_id for c in cell.control_points]
-    kin = cell.robot.point_kinematics(cell.initial_q, np.zeros(cell.robot.n), ids)
-    names = list(source.names)
-    for c, point in enumerate(cell.control_points):
-        for region in cell.regions:
-            gap = float(np.linalg.norm(kin.position[c] - at0[names.index(region.id)]))
-            if gap - point.radius_m - region.radius_m < clearance:
-                return False
-    return True
-
-
-def _offsets(cell: Cell) -> dict[str, list[float]]:
-    """The cell's own offsets of the regions from the moving point (synthetic motions)."""
-    offsets = getattr(cell.spec.human.motion, "offsets", None) or {}
-    return {k: [float(x) for x in v] for k, v in offsets.items()}
-
-
-def _reaching(
-    rng: np.random.Generator,
-    path: FloatArray,
-    s: StressSettings,
-    seed: int,
-    offsets: dict[str, list[float]],
-) -> dict[str, Any]:
-    lo = path.min(axis=0) - s.reaching_margin_m
-    hi = path.max(axis=0) + s.reaching_margin_m
-    v_lo, v_hi = s.reaching_speed_m_s
-    a_max: float | None = None
-    bound = s.human_max_speed_m_s
-    if bound is not None:
-        beyond = s.beyond_bound and rng.random() < 0.5
-        if beyond:  # beyond the declared bound: their own group in the verdict
-            v_lo, v_hi = bound, max(v_hi, 1.5 * bound)
-        else:
-            v_lo, v_hi = min(v_lo, 0.5 * bound), min(v_hi, bound)
-            a_max = s.human_max_acceleration_m_s2
-    motion = {
-        "type": "random_reaching",
-        "box_min": [float(x) for x in lo],
-        "box_max": [float(x) for x in hi],
-        "v_max": float(rng.uniform(v_lo, v_hi)),
-        "seed": seed,
-        "offsets": offsets,
-    }
-    if a_max is not None:
-        motion["a_max"] = float(a_max)
-    return motion
-
-
-@dataclass(frozen=True)
-class _TakeInfo:
-    take: Take
-    name: str
-    anchor: FloatArray  # mean position of the anchor segment, take frame [m]
-    duration_s: float
-
-    @staticmethod
-    def read(t: Take, cell: Cell) -> _TakeInfo:
-        from isocert.human import read_vicon_csv
-
-        ids = [r.id for r in cell.regions]
-        missing = sorted(set(ids) - set(t.segments))
-        if missing:
-            raise CellError(
-                str(t.file), "segments", f"a segment for every region of the cell; none for "
-                f"{missing}"
-            )  # fmt: skip
-        try:
-            rec = read_vicon_csv(t.file)
-        except ModelError as exc:
-            raise CellError(str(t.file), "", str(exc)) from None
-        segment = t.anchor or t.segments[ids[0]]
-        if segment not in rec.segments:
-            raise CellError(
-                str(t.file), "anchor", f"a segment of the take ({sorted(rec.segments)}); "
-                f"got {segment!r}"
-            )  # fmt: skip
-        pos = rec.segments[segment]
-        tracked = ~np.isnan(pos).any(axis=1)
-        if not tracked.any():
-            raise CellError(str(t.file), "anchor", f"segment {segment!r} is never tracked")
-        name = f"{t.file.parent.name}/{t.file.name}"
-        duration = float(rec.t[-1] - rec.t[0])
-        return _TakeInfo(t, name, pos[tracked].mean(axis=0), duration)
-
-    def motion(
-        self, rng: np.random.Generator, path: FloatArray, s: StressSettings
-    ) -> dict[str, Any]:
-        roll, pitch, yaw0 = self.take.rotation_rpy_deg
-        yaw = float(rng.uniform(*s.yaw_deg))
-        time_scale = float(rng.uniform(*s.time_scale))
-        target = path[int(rng.integers(0, path.shape[0]))] + rng.uniform(
-            -s.placement_spread_m, s.placement_spread_m, size=3
-        )
-        rpy = np.radians([roll, pitch, yaw0 + yaw])
-        offset = target - _rotation(rpy) @ self.anchor
-        # Start anywhere in the take that leaves a full horizon of it (take time skipped).
-        room = max(self.duration_s - s.duration_s * time_scale, 0.0)
-        start_at = float(rng.uniform(0.0, room))
-        return {
-            "type": "vicon_csv",
-            "file": str(self.take.file),
-            "segments": dict(self.take.segments),
-            "placement": {
-                "offset": [float(x) for x in offset],
-                "rotation_rpy_deg": [float(roll), float(pitch), float(yaw0 + yaw)],
-                "start_at": start_at,
-                "scale": 1.0,
-                "time_scale": time_scale,
-            },
-            "max_gap": self.take.max_gap,
-        }
-
-
-def _rotation(rpy: FloatArray) -> FloatArray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll) (the Placement convention)."""
-    r, p, y = (float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(r),
-        math.sin(r),
-        math.cos(p),
-        math.sin(p),
-        math.cos(y),
-        math.sin(y),
-    )
-    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    out: FloatArray = rz @ ry @ rx
-    return out
-
-
-# --------------------------------------------------------------------------- running
 
 
 @dataclass(frozen=True)
@@ -552,9 +362,9 @@ def stress(
         jobs = [job for job in jobs if job.index in wanted]
     t0 = time.perf_counter()
     if executor == "local":
-        outcomes = _run_local(jobs, workers, progress, timeout_s)
+        outcomes = run_local(run_job, jobs, workers, progress, timeout_s)
     elif executor == "dask":
-        outcomes = _run_dask(jobs, workers, scheduler, progress, timeout_s)
+        outcomes = run_dask(run_job, jobs, workers, scheduler, progress, timeout_s)
     else:
         raise ModelError(f"stress: executor {executor!r}; expected 'local' or 'dask'")
     wall = time.perf_counter() - t0
@@ -597,96 +407,6 @@ def _validate(s: StressSettings) -> None:
         raise ModelError(f"stress: plant {s.plant!r}; expected 'kinematic' or 'pybullet'")
     if s.worst < 0:
         raise ModelError(f"stress: worst = {s.worst}; pass >= 0")
-
-
-def _run_local(
-    jobs: list[_Job], workers: int, progress: ProgressFn | None, timeout_s: float | None
-) -> list[SampleOutcome]:
-    # Spawned, not forked: the caller may hold threads (a Dask client, a progress bar).
-    context = multiprocessing.get_context("spawn")
-    out = []
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(run_job, job) for job in jobs]
-        try:
-            for k, f in enumerate(as_completed(futures, timeout=timeout_s), start=1):
-                out.append(f.result())
-                if progress is not None:
-                    progress(k, len(jobs))
-        except TimeoutError:
-            for f in futures:
-                f.cancel()
-            raise ModelError(
-                f"stress: {len(jobs) - len(out)} of {len(jobs)} samples not done after "
-                f"{timeout_s} s; raise the timeout or lower the samples"
-            ) from None
-    return out
-
-
-#: Dask settings of the LocalCluster's workers. Measured per task (CPU seconds, 1 s horizon,
-#: both gammas, 2 workers, 2026-12-16): 0.35-0.36 in the local pool, 0.52-0.56 in a default
-#: Dask worker, 0.38-0.40 with these. The cause is Dask's statistical profiler: a thread that
-#: samples every thread's stack each 10 ms, taking the GIL from the task thread. Dask's
-#: default MALLOC_TRIM_THRESHOLD_ of 64 KiB contradicts ``runtime.tune_malloc``; setting it
-#: as tune_malloc does halves the page faults per task (66 -> 38), too few to change the time.
-#: Thread settings are not a cause: isocert sets OMP/OPENBLAS/MKL threads to 1 on import in
-#: both executors. MALLOC_ARENA_MAX=1 was tried and is slower (page faults). An external
-#: cluster needs the same: start its workers with DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=
-#: False, MALLOC_TRIM_THRESHOLD_=134217728 and MALLOC_TOP_PAD_=67108864 in their environment.
-DASK_WORKER_CONFIG: dict[str, Any] = {
-    "distributed.worker.profile.enabled": False,
-    "distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_": str(PAD_BYTES),
-    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": str(TRIM_BYTES),
-}
-
-
-def _run_dask(
-    jobs: list[_Job],
-    workers: int,
-    scheduler: str | None,
-    progress: ProgressFn | None,
-    timeout_s: float | None,
-) -> list[SampleOutcome]:
-    try:
-        import distributed
-    except ImportError:
-        raise ModelError(
-            "stress: executor 'dask' needs Dask distributed: pip install 'dask[distributed]'"
-        ) from None
-    import dask
-
-    cluster = None
-    if scheduler is None:
-        with dask.config.set(DASK_WORKER_CONFIG):
-            cluster = distributed.LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=40,
-            )
-        client = distributed.Client(cluster)
-    else:
-        client = distributed.Client(scheduler, timeout=timeout_s or 30)
-    out: list[SampleOutcome] = []
-    try:
-        futures = client.map(run_job, jobs, pure=False)
-        try:
-            done = distributed.as_completed(futures, timeout=timeout_s)
-            for k, f in enumerate(done, start=1):
-                out.append(f.result())
-                if progress is not None:
-                    progress(k, len(jobs))
-        except TimeoutError:
-            client.cancel(futures)
-            raise ModelError(
-                f"stress: {len(jobs) - len(out)} of {len(jobs)} samples not done after "
-                f"{timeout_s} s on Dask; raise the timeout or lower the samples"
-            ) from None
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    return out
 
 
 #: Per worker process: the base cells (by path) and one covering cache.
@@ -769,204 +489,3 @@ def _summary(r: Any) -> RunSummary:
         active_steps=int(inv.active_steps),
         completed=bool(r.completed),
     )
-
-
-# --------------------------------------------------------------------------- aggregate
-
-
-def _neg(key: tuple[float, int, int, int]) -> tuple[float, ...]:
-    return tuple(-float(x) for x in key)
-
-
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
-def _stats(values: Sequence[float]) -> dict[str, Any]:
-    """count, min, quantiles (inverted CDF), max, mean; non-finite values become None."""
-    if not values:
-        return {"count": 0}
-    arr = np.asarray(values, dtype=float)
-    out: dict[str, Any] = {"count": int(arr.size), "min": _finite_or_none(float(arr.min()))}
-    for q in QUANTILES:
-        out[f"p{round(q * 100)}"] = _finite_or_none(
-            float(np.quantile(arr, q, method="inverted_cdf"))
-        )
-    out["max"] = _finite_or_none(float(arr.max()))
-    out["mean"] = _finite_or_none(float(arr.mean())) if np.all(np.isfinite(arr)) else None
-    return out
-
-
-def _runs_at(result: StressResult, gamma: float) -> list[tuple[int, RunSummary]]:
-    return [(o.index, r) for o in result.outcomes for r in o.runs if r.gamma == gamma]
-
-
-def _aggregate(result: StressResult) -> dict[str, Any]:
-    per_gamma = []
-    for gamma in result.settings.gammas:
-        runs = _runs_at(result, gamma)
-        regions = []
-        for k, rid in enumerate(result.regions):
-            rs = [(i, r.regions[k]) for i, r in runs]
-            ratios = [g.ratio for _, g in rs]
-            worst_i, worst_g = max(rs, key=lambda x: (x[1].ratio, x[1].worst_energy_J, -x[0]))
-            regions.append(
-                {
-                    "id": rid,
-                    "e_max_J": worst_g.e_max_J,
-                    "energy_ratio": _stats(ratios),
-                    "worst_energy_J": _stats([g.worst_energy_J for _, g in rs]),
-                    "samples_with_contact": sum(g.contacts > 0 for _, g in rs),
-                    "samples_over_e_max": sum(not g.passed for _, g in rs),
-                    "worst_sample": worst_i,
-                }
-            )
-        cycle = [r.cycle_time_s for _, r in runs if r.cycle_time_s is not None]
-        margins = [
-            r.worst_safe_set_margin_m_s for _, r in runs if r.worst_safe_set_margin_m_s is not None
-        ]
-        per_gamma.append(
-            {
-                "gamma": gamma,
-                "runs": len(runs),
-                "regions": regions,
-                "invariance": {
-                    "samples_outside_safe_set": sum(r.steps_outside_safe_set > 0 for _, r in runs),
-                    "steps_outside_safe_set": _counts([r.steps_outside_safe_set for _, r in runs]),
-                    "worst_safe_set_margin_m_s": min(margins) if margins else None,
-                    "steps_outside_covering": _counts([r.outside_covering_steps for _, r in runs]),
-                },
-                "infeasible_steps": _counts([r.infeasible_steps for _, r in runs]),
-                "fallback_steps": _counts([r.fallback_steps for _, r in runs]),
-                "contacts": _counts([r.contacts for _, r in runs]),
-                "sustained_contacts": _counts([r.sustained_contacts for _, r in runs]),
-                "cycle_time_s": _stats(cycle),
-                "not_completed": sum(r.cycle_time_s is None for _, r in runs),
-                "steps": _stats([float(r.steps) for _, r in runs]),
-            }
-        )
-    kinds: dict[str, int] = {}
-    for o in result.outcomes:
-        kinds[o.kind] = kinds.get(o.kind, 0) + 1
-    return {
-        "samples": len(result.outcomes),
-        "kinds": dict(sorted(kinds.items())),
-        "gammas": per_gamma,
-    }
-
-
-def _counts(values: Sequence[int]) -> dict[str, Any]:
-    return {
-        "total": int(sum(values)),
-        "samples_with_any": int(sum(v > 0 for v in values)),
-        "max_per_sample": int(max(values, default=0)),
-    }
-
-
-def _run_json(r: RunSummary, timings: bool) -> dict[str, Any]:
-    out = {
-        "gamma": r.gamma,
-        "steps": r.steps,
-        "regions": [
-            {
-                "id": g.id,
-                "worst_energy_J": g.worst_energy_J,
-                "e_max_J": g.e_max_J,
-                "energy_ratio": _finite_or_none(g.ratio),
-                "contacts": g.contacts,
-                "max_contact_speed_m_s": g.max_contact_speed_m_s,
-            }
-            for g in r.regions
-        ],
-        "steps_outside_safe_set": r.steps_outside_safe_set,
-        "worst_safe_set_margin_m_s": r.worst_safe_set_margin_m_s,
-        "infeasible_steps": r.infeasible_steps,
-        "fallback_steps": r.fallback_steps,
-        "outside_covering_steps": r.outside_covering_steps,
-        "contacts": r.contacts,
-        "sustained_contacts": r.sustained_contacts,
-        "cycle_time_s": r.cycle_time_s,
-        "completed": r.completed,
-        "active_steps": r.active_steps,
-        "min_distance_m": r.min_distance_m,
-    }
-    if timings:
-        out["wall_time_s"] = r.wall_s
-    return out
-
-
-def _strip_timing(run_json: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in run_json.items() if k != "wall_time_s"}
-
-
-# --------------------------------------------------------------------------- output
-
-
-def stress_junit(result: StressResult) -> bytes:
-    """JUnit XML: testsuite "stress", one testcase per region (worst contact energy <= E_max
-    over every sample and gamma) and one for forward invariance (no step outside S)."""
-    root = ET.Element("testsuites", name="isocert stress")
-    cases: list[tuple[str, str | None, str]] = []
-    for k, rid in enumerate(result.regions):
-        rows = [(o, r, r.regions[k]) for o in result.outcomes for r in o.runs]
-        bad = [(o, r, g) for o, r, g in rows if not g.passed]
-        o, r, g = max(rows, key=lambda x: (x[2].ratio, x[2].worst_energy_J, -x[0].index))
-        text = (
-            f"worst contact energy {g.worst_energy_J:.6g} J (E_max {g.e_max_J:.6g} J) in sample "
-            f"{o.index} at gamma {r.gamma:g}; {len(bad)} of {len(rows)} runs over E_max"
-        )
-        cases.append((f"{rid}: worst contact energy <= E_max", text if bad else None, text))
-    outside = [(o, r) for o in result.outcomes for r in o.runs if r.steps_outside_safe_set]
-    total = sum(r.steps_outside_safe_set for _, r in outside)
-    text = f"{len(outside)} runs with steps outside S ({total} steps)"
-    if outside:
-        o, r = max(outside, key=lambda x: (x[1].steps_outside_safe_set, -x[0].index))
-        text += f"; most in sample {o.index} at gamma {r.gamma:g}"
-    cases.append(("forward invariance: no step outside S", text if outside else None, text))
-    failures = sum(f is not None for _, f, _ in cases)
-    suite = ET.SubElement(
-        root, "testsuite", name="stress", tests=str(len(cases)), failures=str(failures),
-        errors="0", skipped="0", time="0",
-    )  # fmt: skip
-    props = ET.SubElement(suite, "properties")
-    for key, value in (
-        ("cell", result.cell),
-        ("samples", str(len(result.outcomes))),
-        ("seed", str(result.settings.seed)),
-    ):
-        ET.SubElement(props, "property", name=key, value=value)
-    for name, failure, text in cases:
-        case = ET.SubElement(
-            suite, "testcase", classname="isocert.jobs.stress", name=name, time="0"
-        )
-        if failure is not None:
-            ET.SubElement(case, "failure", message=failure, type="StressFailure").text = failure
-        ET.SubElement(case, "system-out").text = text
-    root.set("tests", str(len(cases)))
-    root.set("failures", str(failures))
-    ET.indent(root)
-    data: bytes = ET.tostring(root, encoding="utf-8", xml_declaration=True)
-    return data
-
-
-def write_stress(result: StressResult, out: Path, meta: dict[str, Any] | None = None) -> list[Path]:
-    """Write ``stress.json``, ``junit.xml`` and ``worst/<index>.yaml`` under ``out``, each
-    atomically; returns the paths written. ``meta`` is merged into the top of stress.json."""
-    out.mkdir(parents=True, exist_ok=True)
-    data = result.to_json() | (meta or {})
-    written = [
-        atomic_write(out / "stress.json", json.dumps(data, indent=2, allow_nan=False) + "\n")
-    ]
-    written.append(atomic_write(out / "junit.xml", stress_junit(result)))
-    folder = out / "worst"
-    folder.mkdir(exist_ok=True)
-    for o in result.worst_cases():
-        header = (
-            f"# isocert stress: worst case, sample {o.index} of {len(result.outcomes)} "
-            f"(stress seed {result.settings.seed}, {o.kind}, plant {result.settings.plant}).\n"
-            f"# Replay: isocert simulate {folder.name}/{o.index}.yaml; the numbers are in "
-            "stress.json (worst).\n"
-        )
-        text = header + yaml.safe_dump(o.cell, sort_keys=False, allow_unicode=True)
-        written.append(atomic_write(folder / f"{o.index}.yaml", text))
-    return written

@@ -185,7 +185,12 @@ class SafetyFilter:
             raise ModelError(f"sensing bound must be (R,) m, one per region, got {b.shape}")
         if not np.all(np.isfinite(b)) or np.any(b < 0.0):
             raise ModelError("sensing bound must be finite and >= 0 m")
-        self.control_radius[:] = self._base_radius + b[self.pairs.region_index]
+        self.set_sensing_bound_checked(b)
+
+    def set_sensing_bound_checked(self, bound: FloatArray) -> None:
+        """``set_sensing_bound`` for a bound (R,) m the caller has checked (the loop checks a
+        run's whole (T, R) series once)."""
+        np.add(self._base_radius, bound[self.pairs.region_index], out=self.control_radius)
         if self._fast is not None:
             self._fast.radius[:] = self.control_radius
 

@@ -25,6 +25,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from isocert.errors import ModelError
 from isocert.methods.base import Method, StepState
 from isocert.model.robot import RobotModel
 from isocert.safety.filter import SafetyFilter
@@ -186,6 +187,13 @@ def run(
         and np.array_equal(safety.pairs.radius, safety.pairs.true_radius)
         and (human.seen_bound is None or not np.any(human.seen_bound))
     )
+    bound = human.seen_bound
+    if bound is not None:  # checked once here, set unchecked each step
+        R = int(safety.pairs.region_index.max(initial=-1)) + 1
+        if bound.ndim != 2 or bound.shape[0] < T or bound.shape[1] < R:
+            raise ModelError(f"sensing bound must be (T, R) m, got {bound.shape}")
+        if not np.all(np.isfinite(bound[:T])) or np.any(bound[:T] < 0.0):
+            raise ModelError("sensing bound must be finite and >= 0 m")
     for k in range(T):
         t = k * dt
         kin = robot.point_kinematics(q, qdot, spec.frame_ids)
@@ -193,8 +201,8 @@ def run(
         state = StepState(k, dt, ref_clock, kin, spec.task_point, q, qdot, human, safety)
         ref, rate = method.reference(state)
         xdd_des = nominal_acceleration(x, xd, ref, spec.kp, spec.kd)
-        if human.seen_bound is not None:
-            safety.set_sensing_bound(human.seen_bound[k])
+        if bound is not None:
+            safety.set_sensing_bound_checked(bound[k])
         result = safety.step(
             kin, q, qdot, spec.task_point, xdd_des,
             human.seen_position[k], human.seen_velocity[k], human.seen_acceleration[k],
