@@ -170,6 +170,8 @@ class PyBulletWorld:
                 f"model; its movable joints are {sorted(index)}"
             )
         self._joints = tuple(index[name] for name in robot.joint_names)
+        self._joint_list = list(self._joints)
+        self._zero_velocities = [[0.0] for _ in self._joints]
         force = np.array([effort[name] for name in robot.joint_names])
         force[~(np.isfinite(force) & (force > 0.0))] = DEFAULT_MOTOR_FORCE
         self._force = _frozen(force)
@@ -314,6 +316,18 @@ class PyBulletWorld:
             physicsClientId=self.client_id,
         )
         self._held_q = qv.copy()
+
+    def set_configuration_unchecked(self, q: FloatArray) -> None:
+        """``set_configuration(q)`` (qdot = 0) for a q (n,) rad the caller has checked."""
+        self._held_q = None
+        pb.resetJointStatesMultiDof(
+            self._body,
+            self._joint_list,
+            targetValues=q.reshape(-1, 1).tolist(),
+            targetVelocities=self._zero_velocities,
+            physicsClientId=self._cid,
+        )
+        self._held_q = q.copy()
 
     def holds(self, q: FloatArray) -> bool:
         """True when the actuated joints are known to be at q (n,) rad: the world was last

@@ -98,6 +98,8 @@ class WorldLogger:
         self._q0 = np.zeros((R, world.n))
         self._c0 = np.zeros((R, 3))
         self._d0 = np.full(R, -math.inf)  # no query yet: never skip
+        self._d0_list = [-math.inf] * R
+        self._no_skip = [False] * R
         self.queries = 0
         self.skipped = 0
 
@@ -105,23 +107,27 @@ class WorldLogger:
         T = self.positions.shape[0]
         if not 0 <= k < T:
             raise ModelError(f"step {k} is outside the {T} steps of human motion given")
+        q = np.asarray(q, dtype=np.float64)
+        if q.shape != (self.world.n,) or not math.isfinite(q.dot(q)):
+            raise ModelError(f"q must be {self.world.n} finite joint positions, got {q.tolist()}")
         world, centres = self.world, self.positions[k]
         row = self.series[k]
         normals = self._scratch if self.normals is None else self.normals[k]
         lever = self.lever
-        if lever is not None:
+        # the bound can only skip a region last seen beyond the threshold
+        if lever is not None and max(self._d0_list) > self._threshold:
             moved = np.abs(q - self._q0) @ lever  # (R,) m of robot motion since each query
             shift = np.sqrt(((centres - self._c0) ** 2).sum(axis=1))
-            skip = (self._d0 - moved - shift) > self._threshold
+            skip = ((self._d0 - moved - shift) > self._threshold).tolist()
+            if all(skip):
+                row.fill(self.max_distance)
+                normals.fill(0.0)
+                self.skipped += len(skip)
+                return
         else:
-            skip = np.zeros(world.n_regions, dtype=bool)
-        if skip.all():
-            row.fill(self.max_distance)
-            normals.fill(0.0)
-            self.skipped += int(skip.size)
-            return
+            skip = self._no_skip
         if not world.holds(q):
-            world.set_configuration(q)
+            world.set_configuration_unchecked(q)
         world.move_human_unchecked(centres)
         for r in range(world.n_regions):
             if skip[r]:
@@ -129,7 +135,7 @@ class WorldLogger:
                 normals[r] = 0.0
                 self.skipped += 1
                 continue
-            self._d0[r] = world.closest_links(
+            self._d0[r] = self._d0_list[r] = world.closest_links(
                 r, self.max_distance, self.query_distance, row[r], normals[r]
             )
             self._q0[r] = q
