@@ -8,8 +8,12 @@ Three implementations of the same step, timed on the same recorded states, one p
 - ``cvxpy``: the NumPy reference with cvxpy + Clarabel, the obvious alternative.
 
 Cases: the paper cell's tool0 against one region; five UR5 frames against two regions (10
-pairs); and a whole-body emulation: 20 control points spread along the UR5 links with
-``offset`` (whole-body control points are not in the cell format yet) against one region.
+pairs); and whole-body protection, ``cells/ur5_paper_whole_body.yaml`` (``control_points:
+auto``: the tool point and the moving link spheres, against the arm), with the cell's own
+pairs and settings, the person 0.15-0.3 m from a random point of the forearm or wrist (so
+that several sphere pairs are near, as in a crossing). Same states for every
+implementation; cvxpy runs the first ``--cvxpy-steps`` of them and ``cvxpy_over_fast`` is
+the ratio of the medians on those same steps.
 Also measures the numba compile time of a first run (empty NUMBA_CACHE_DIR) and the start
 of a second run (compiled functions loaded from that cache), in fresh processes.
 
@@ -36,18 +40,10 @@ from isocert.safety.covering import CoveringCache
 from isocert.safety.filter import FilterSettings, PairSpec, SafetyFilter
 from isocert.safety.qp import make_backend
 from isocert.sim.runtime import tune_malloc
+from isocert.sim.scenario import task_frame_index
 
 REPO = Path(__file__).resolve().parents[1]
 UR5_POINTS = ["tool0", "wrist_3_link", "wrist_2_link", "wrist_1_link", "forearm_link"]
-#: (frame, offset in the frame [m]) of the whole-body emulation: 20 points along the links.
-WHOLE_BODY = (
-    [("shoulder_link", (0.0, 0.0, 0.0))]
-    + [("upper_arm_link", (0.0, 0.0, z)) for z in (0.05, 0.125, 0.2, 0.275, 0.35, 0.425)]
-    + [("forearm_link", (0.0, 0.0, z)) for z in (0.0, 0.08, 0.16, 0.24, 0.32, 0.39)]
-    + [("wrist_1_link", (0.0, 0.0, 0.0)), ("wrist_1_link", (0.0, 0.09, 0.0))]
-    + [("wrist_2_link", (0.0, 0.0, 0.0)), ("wrist_2_link", (0.0, 0.0, 0.09))]
-    + [("wrist_3_link", (0.0, 0.0, 0.0)), ("tool0", (0.0, 0.0, 0.0)), ("tool0", (0.0, 0.0, 0.05))]
-)
 IMPLEMENTATIONS = (("fast", "daqp"), ("numpy", "daqp"), ("numpy", "cvxpy"))
 
 _STARTUP = """
@@ -124,21 +120,50 @@ def _filter(cell: Any, points: int, regions: int, path: str, solver: str, cache:
     )  # fmt: skip
 
 
+def _whole_body_states(cell: Any, steps: int, seed: int) -> list[tuple[np.ndarray, ...]]:
+    """(q, qdot, human (1, 3)): the person 0.15-0.3 m from a random point of the arm."""
+    rng = np.random.default_rng(seed)
+    ids = [cell.robot.frame_id(n) for n in ("forearm_link", "wrist_1_link", "wrist_2_link")]
+    out = []
+    for _ in range(steps):
+        q = cell.initial_q + rng.uniform(-0.3, 0.3, 6)
+        qdot = rng.uniform(-1.5, 1.5, 6)
+        anchor = cell.robot.forward_position(q, ids[int(rng.integers(0, 3))])
+        d = rng.normal(size=3)
+        human = anchor + d / np.linalg.norm(d) * rng.uniform(0.15, 0.3)
+        out.append((q, qdot, human[None, :]))
+    return out
+
+
+def _cell_filter(cell: Any, path: str, solver: str, cache: Any) -> Any:
+    """The cell's own filter (make_filter: its pairs and settings), on the given hot path."""
+    from isocert.sim.scenario import make_filter
+
+    os.environ["ISOCERT_HOT_PATH"] = path
+    try:
+        return make_filter(cell, 15.0, enabled=True, solver=solver, cache=cache)
+    finally:
+        os.environ.pop("ISOCERT_HOT_PATH")
+
+
 def _time_case(
-    cell: Any, ids: list[int], regions: int, steps: int, cvxpy_steps: int, cache: Any
+    robot: Any,
+    make: Any,
+    ids: list[int],
+    task: int,
+    states: list[tuple[np.ndarray, ...]],
+    cvxpy_steps: int,
 ) -> dict[str, Any]:
-    states = _states(steps, seed=len(ids) * 10 + regions, regions=regions)
+    """Median and p99 of one full step (kinematics + ``SafetyFilter.step``) per
+    implementation over ``states``; ``make(path, solver)`` builds a filter."""
+    regions = states[0][2].shape[0]
     zeros = np.zeros((regions, 3))
     xdd = np.array([0.0, -2.0, 0.5])
-    filters = {
-        f"{path}_{solver}": _filter(cell, len(ids), regions, path, solver, cache)
-        for path, solver in IMPLEMENTATIONS
-    }
-    robot = cell.robot
+    filters = {f"{path}_{solver}": make(path, solver) for path, solver in IMPLEMENTATIONS}
 
     def one(f: Any, q: np.ndarray, qdot: np.ndarray, human: np.ndarray) -> Any:
         kin = robot.point_kinematics(q, qdot, ids)
-        return f.step(kin, q, qdot, 0, xdd, human, zeros, zeros)
+        return f.step(kin, q, qdot, task, xdd, human, zeros, zeros)
 
     # Warm pass: every covering is built (or loaded) once, cvxpy compiles, numba loads.
     for name, f in filters.items():
@@ -147,7 +172,7 @@ def _time_case(
     # One pass per implementation over the same states (interleaving them state by state
     # lets cvxpy's allocations evict the caches the next fast step runs in).
     samples: dict[str, list[float]] = {name: [] for name in filters}
-    active = 0
+    active: list[int] = []
     for name, f in filters.items():
         todo = states[:cvxpy_steps] if name == "numpy_cvxpy" else states
         for q, qdot, human in todo:
@@ -155,25 +180,44 @@ def _time_case(
             result = one(f, q, qdot, human)
             samples[name].append(time.perf_counter() - t0)
             if name == "fast_daqp":
-                active += bool(result.active.any())
+                active.append(int(result.active.sum()))
     us = {name: np.array(s) * 1e6 for name, s in samples.items()}
     n_same = min(len(v) for v in us.values())
     fast_same = float(np.median(us["fast_daqp"][:n_same]))
     numpy_same = float(np.median(us["numpy_daqp"][:n_same]))
     cvxpy_same = float(np.median(us["numpy_cvxpy"][:n_same]))
     return {
-        "pairs": len(ids) * regions,
-        "steps": steps,
-        "steps_with_an_active_pair": active,
+        "pairs": len(filters["fast_daqp"].pairs.radius),
+        "steps": len(states),
+        "steps_with_an_active_pair": int(np.count_nonzero(active)),
+        "active_pairs_mean": round(float(np.mean(active)), 2),
         "fast_median_us": round(float(np.median(us["fast_daqp"])), 1),
         "fast_p99_us": round(float(np.percentile(us["fast_daqp"], 99)), 1),
         "numpy_median_us": round(float(np.median(us["numpy_daqp"])), 1),
         "numpy_p99_us": round(float(np.percentile(us["numpy_daqp"], 99)), 1),
         "cvxpy_median_us": round(cvxpy_same, 1),
         "cvxpy_steps": n_same,
+        "fast_median_us_same_steps": round(fast_same, 1),
         "cvxpy_over_fast": round(cvxpy_same / fast_same, 1),
         "numpy_over_fast": round(numpy_same / fast_same, 2),
     }
+
+
+def _medians(runs: list[dict[str, dict[str, Any]]]) -> dict[str, dict[str, Any]]:
+    """Per case and field the median over the runs; the spread (max - min) of the fast
+    median and of cvxpy_over_fast beside them, and every run's values of those two."""
+    out: dict[str, dict[str, Any]] = {}
+    for case in runs[0]:
+        rows = [r[case] for r in runs]
+        merged = {k: round(float(np.median([row[k] for row in rows])), 2) for k in rows[0]}
+        for k in ("pairs", "steps", "cvxpy_steps", "steps_with_an_active_pair"):
+            merged[k] = int(rows[0][k])
+        for k in ("fast_median_us", "cvxpy_over_fast"):
+            values = [row[k] for row in rows]
+            merged[f"{k}_runs"] = values
+            merged[f"{k}_spread"] = round(max(values) - min(values), 2)
+        out[case] = merged
+    return out
 
 
 def main() -> None:
@@ -181,29 +225,40 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--cvxpy-steps", type=int, default=300)
     parser.add_argument("--no-startup", action="store_true", help="skip the compile timing")
+    parser.add_argument("--repeat", type=int, default=1, help="runs of the cases (medians)")
     args = parser.parse_args()
     startup = None if args.no_startup else _startup()
     tune_malloc()  # as `isocert simulate` does
     cell = load_cell(REPO / "cells" / "ur5_paper.yaml")
+    whole = load_cell(REPO / "cells" / "ur5_paper_whole_body.yaml")
     robot = cell.robot
-    body = [
-        robot.add_point_frame(f"bench:{frame}@{off}", frame, off) if any(off) else
-        robot.frame_id(frame)
-        for frame, off in WHOLE_BODY
-    ]  # fmt: skip
     cache = CoveringCache(100)
-    cases = {
-        "ur5_1_pair": _time_case(
-            cell, [robot.frame_id("tool0")], 1, args.steps, args.cvxpy_steps, cache
-        ),
-        "ur5_10_pairs": _time_case(
-            cell, [robot.frame_id(f) for f in UR5_POINTS], 2, args.steps, args.cvxpy_steps, cache
-        ),
-        "ur5_whole_body": _time_case(cell, body, 1, args.steps, args.cvxpy_steps, cache),
-    }
-    cases["ur5_whole_body"]["emulated"] = (
-        f"{len(body)} control points along the UR5 links (offsets), one region"
-    )
+    tool = [robot.frame_id("tool0")]
+    five = [robot.frame_id(f) for f in UR5_POINTS]
+    wb_ids, wb_task = task_frame_index(whole)
+
+    def plain(points: int, regions: int) -> Any:
+        return lambda path, solver: _filter(cell, points, regions, path, solver, cache)
+
+    steps, cv = args.steps, args.cvxpy_steps
+    runs: list[dict[str, dict[str, Any]]] = []
+    for _ in range(args.repeat):
+        runs.append(
+            {
+                "ur5_1_pair": _time_case(robot, plain(1, 1), tool, 0, _states(steps, 11, 1), cv),
+                "ur5_10_pairs": _time_case(robot, plain(5, 2), five, 0, _states(steps, 52, 2), cv),
+                "ur5_whole_body": _time_case(
+                    whole.robot,
+                    lambda path, solver: _cell_filter(whole, path, solver, cache),
+                    list(wb_ids),
+                    wb_task,
+                    _whole_body_states(whole, steps, seed=11),
+                    cv,
+                ),
+            }
+        )
+    cases = _medians(runs)
+    cases["ur5_whole_body"]["cell"] = "cells/ur5_paper_whole_body.yaml (control_points: auto)"
     print(
         json.dumps(
             {
@@ -214,6 +269,7 @@ def main() -> None:
                     "cpus": os.cpu_count(),
                 },
                 "ellipses": 100,
+                "repeat": args.repeat,
                 "cases": cases,
                 "startup": startup,
                 "targets": {
