@@ -14,6 +14,11 @@ Each control step, for P pairs (control point x body region):
    centres, and on the step after an infeasible one. An infeasible QP is re-solved relaxed
    (penalised slack on the rows) and flagged.
 
+These are the named stages of ``isocert.safety.stages`` (bounds, sets, rows, classify, solve,
+guard); ``step_reference`` runs them in order, the compiled hot path replaces them kernel by
+kernel, and both build their ``FilterResult`` in ``make_result`` only. Pairs beyond their
+covering's extent skip its ellipses (the broad phase of ``stages``: identical results).
+
 Outside the covering while separating (v >= 0, e.g. faster than v_up) is not a hazard: the
 row is dropped and the step is counted, not braked. A pair not in contact separating faster
 than its artificial edge v_up gets no row at all, even where the covering overhangs that edge,
