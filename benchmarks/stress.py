@@ -9,7 +9,10 @@ horizon of 1.0 s (500 control steps per gamma; the full task takes longer).
   (target >= 1.7x; the machine has 2 cores shared with others, so the numbers are noisy);
 - the same 200 scenarios through a Dask ``LocalCluster`` of 2 single-threaded worker
   processes, and its ratio to the 2-process local pool (target within 15 %);
-- whether the three aggregates are identical (they must be: same seed).
+- the same through a LocalCluster whose workers also tick their event loop, memory and
+  system monitors once a second (``QUIET``, an experiment on top of
+  ``stress_exec.DASK_WORKER_CONFIG``);
+- whether the aggregates are identical (they must be: same seed).
 
 Wall times include starting the workers (imports, cell and covering loads).
 
@@ -24,10 +27,17 @@ import os
 from pathlib import Path
 from typing import Any
 
+from isocert.jobs import stress_exec
 from isocert.jobs.stress import StressResult, Take, stress
 from isocert.model.build import load_cell
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Dask's periodic callbacks in a worker, slowed down (the defaults: 20 ms, 100 ms, 500 ms).
+QUIET = {
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "1s",
+}
 TAKE = ROOT.parent / "shared" / "data" / "human_motion" / "vicon" / "HumanRobotHandover" / "0.csv"
 
 
@@ -59,8 +69,15 @@ def main() -> None:
     one = stress(cell, executor="local", workers=1, **common)
     two = stress(cell, executor="local", workers=2, **common)
     dask = stress(cell, executor="dask", workers=2, **common)
+    default = dict(stress_exec.DASK_WORKER_CONFIG)
+    stress_exec.DASK_WORKER_CONFIG.update(QUIET)
+    try:
+        quiet = stress(cell, executor="dask", workers=2, **common)
+    finally:
+        stress_exec.DASK_WORKER_CONFIG.clear()
+        stress_exec.DASK_WORKER_CONFIG.update(default)
     reference = json.dumps(one.to_json(timings=False))
-    same = [json.dumps(r.to_json(timings=False)) == reference for r in (two, dask)]
+    same = [json.dumps(r.to_json(timings=False)) == reference for r in (two, dask, quiet)]
     agg = one.to_json(timings=False)["aggregate"]
     out = {
         "cell": str(cell.path.relative_to(ROOT)),
@@ -72,11 +89,14 @@ def main() -> None:
         "local_1": _entry(one),
         "local_2": _entry(two),
         "dask_local_cluster_2": _entry(dask),
+        "dask_quiet_2": _entry(quiet),
         "speedup_1_to_2": one.wall_s / two.wall_s,
         "speedup_target": 1.7,
         "dask_over_local_2_wall_time": dask.wall_s / two.wall_s,
-        "dask_target": "within 15 % (0.87..1.15)",
-        "aggregates_identical": {"local_2": same[0], "dask": same[1]},
+        "dask_quiet_over_local_2_wall_time": quiet.wall_s / two.wall_s,
+        "dask_target": "within 10 % (0.9..1.1)",
+        "scenarios_per_minute_target_2_workers": 600,
+        "aggregates_identical": {"local_2": same[0], "dask": same[1], "dask_quiet": same[2]},
     }
     print(json.dumps(out, indent=2))
 

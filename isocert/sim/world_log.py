@@ -4,9 +4,10 @@ Per step the hook measures, for every human region, the signed distance of every
 collision geometry to the region's sphere (``PyBulletWorld.closest_links``) at the executed
 configuration and the TRUE human position, and stores it in preallocated (T, R, L) arrays.
 
-Broad phase (conservative: it never changes a logged number). A query reaches
-``query_distance = max_distance + BROAD_PHASE_REACH_M`` and so learns the true distance
-d_0 of the region to the robot, or that it is at least ``query_distance``. Between queries
+Broad phase (conservative: it never changes a logged number). A query of a region that was
+beyond ``max_distance`` at its last query reaches ``max_distance + BROAD_PHASE_REACH_M``
+(others reach ``max_distance``: no bound could skip them next step) and so learns the true
+distance d_0 of the region to the robot, or that it is at least that reach. Between queries
 the geometry moves by at most ``lever_arms @ |q - q_0|`` (``PyBulletWorld.lever_arms``: a
 Lipschitz bound over every configuration) and the sphere's centre by |c - c_0|, so
 
@@ -98,7 +99,7 @@ class WorldLogger:
         self._q0 = np.zeros((R, world.n))
         self._c0 = np.zeros((R, 3))
         self._d0 = np.full(R, -math.inf)  # no query yet: never skip
-        self._d0_list = [-math.inf] * R
+        self._d0_list = [math.inf] * R  # unknown: the first query reaches farther
         self._no_skip = [False] * R
         self.queries = 0
         self.skipped = 0
@@ -135,8 +136,13 @@ class WorldLogger:
                 normals[r] = 0.0
                 self.skipped += 1
                 continue
+            # Only a region seen beyond max_distance last time is asked farther out: for a
+            # near one, no bound could skip the next step anyway.
+            reach = (
+                self.query_distance if self._d0_list[r] >= self.max_distance else self.max_distance
+            )
             self._d0[r] = self._d0_list[r] = world.closest_links(
-                r, self.max_distance, self.query_distance, row[r], normals[r]
+                r, self.max_distance, reach, row[r], normals[r]
             )
             self._q0[r] = q
             self._c0[r] = centres[r]
