@@ -461,3 +461,26 @@ def test_open_session_uses_the_cells_mode_and_closes(small_cell: Cell) -> None:
         world.state()
     with pytest.raises(ModelError, match=r"sim\.mode"):
         open_session(small_cell, positions, mode="mujoco")
+
+
+def test_a_bad_sensing_bound_is_refused_once_before_the_run(
+    small_cell: Cell, paper_run: tuple[RunSpec, HumanTrack, CoveringCache]
+) -> None:
+    """The loop checks the whole (T, R) sensing bound before the first step (then sets it
+    unchecked each step): a NaN or a negative bound anywhere, or a short series, is refused."""
+    spec, track, cache = paper_run
+    T, R = track.steps, track.true_position.shape[1]
+    for bad, match in (
+        (np.full((T, R), np.nan), "finite"),
+        (np.full((T, R), -0.01), ">= 0"),
+        (np.zeros((spec.horizon_steps - 1, R)), r"\(T, R\)"),
+    ):
+        safety = make_filter(small_cell, 15.0, enabled=True, solver="daqp", cache=cache)
+        with pytest.raises(ModelError, match=match):
+            run(spec, safety, dataclasses.replace(track, seen_bound=bad), KinematicPlant(DT))
+    good = np.full((T, R), 0.01)  # 1 cm: the controller's radii grow by it, the checks' not
+    safety = make_filter(small_cell, 15.0, enabled=True, solver="daqp", cache=cache)
+    run(spec, safety, dataclasses.replace(track, seen_bound=good), KinematicPlant(DT))
+    np.testing.assert_array_equal(
+        safety.control_radius, safety.pairs.radius + 0.01 * np.ones_like(safety.pairs.radius)
+    )
