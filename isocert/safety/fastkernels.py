@@ -9,7 +9,7 @@ floating-point operations where NumPy's is known (so the paths agree to rounding
   bit-identical), and the covering's slot in a sorted array of key codes;
 - ``rows_kernel``: ``covering.CoveringCache.scaled``, ``zcbf.barrier_terms``, ``zcbf.cbf_rows``
   and the contact / v_up / hazard logic of ``SafetyFilter.step``;
-- ``finish_kernel``: ``qp.DaqpBackend``'s status, the box clip and ``filter._predicted_exit``.
+- ``finish_kernel``: ``qp.DaqpBackend``'s status, the box clip and ``stages.predicted_exit``.
 
 Compiled on first use and cached on disk (``cache=True``: ``__pycache__`` beside this file,
 or NUMBA_CACHE_DIR). Shapes: P pairs, n joints, k control points, R regions, m ellipses.
@@ -456,7 +456,7 @@ def finish_kernel(
     """Status of a DAQP answer (as ``DaqpBackend.solve_prepared``: 0 optimal, 1 infeasible
     for exit flag -1, 2 failed for a flag < 1 or a non-finite x); if optimal, clip x (n,)
     to the box in place and, with the guard on, find the first enforced pair (fl[2]) whose
-    state one step ahead leaves S (``filter._predicted_exit``). cfg: dt, braking (0 paper),
+    state one step ahead leaves S (``stages.predicted_exit``). cfg: dt, braking (0 paper),
     v_star, guard (0 off), then v_pfl (P,). Returns (status, pair or -1)."""
     P, n = uJ.shape
     if exitflag == -1:
