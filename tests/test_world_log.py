@@ -10,7 +10,7 @@ import pytest
 
 from isocert.model.robot import RobotModel
 from isocert.sim.world import PyBulletWorld
-from isocert.sim.world_log import world_logger
+from isocert.sim.world_log import lever_arms, world_logger
 
 REPO = Path(__file__).resolve().parents[1]
 UR5 = REPO / "cells" / "robots" / "ur5.urdf"
@@ -28,7 +28,7 @@ def world() -> PyBulletWorld:
 def test_lever_arms_bound_the_change_of_every_distance(world: PyBulletWorld) -> None:
     """|d(q1) - d(q0)| <= lever_arms @ |q1 - q0| for PyBullet's distances of a fixed sphere
     to every link, on random configuration pairs near and far apart."""
-    lever = world.lever_arms
+    lever = lever_arms(world)
     assert lever is not None and lever.shape == (6,)
     # the shoulder pan moves the whole arm: about its reach (0.82 m of links + the wrist)
     assert 0.8 < lever[0] < 1.3 and np.all(np.diff(lever) <= 1e-12)

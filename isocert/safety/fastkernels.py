@@ -334,10 +334,9 @@ def rows_kernel(
 ) -> tuple[int, int, int, bool, int]:
     """Barrier, rows, hazards and the QP rows of one active step (``SafetyFilter.step``).
 
-    store (K, 4, m): normalised D, a, V, b per slot; extent (K, 3) of each slot's ellipses,
-    normalised: max(D + a), min(V - b), max(V + b) (pairs beyond it skip the m ellipses,
-    ``isocert.safety.stages``); ha (R, 3) human accelerations; cfg: gamma, dt.
-    Outputs: fl[1] inside, fl[2] enforced; out (3, P) h, u_a_h, centripetal;
+    store (K, 4, m): normalised D, a, V, b per slot; extent (K, 3): normalised max(D + a),
+    min(V - b), max(V + b) (the broad phase of ``stages``); ha (R, 3) human accelerations;
+    cfg: gamma, dt. Outputs: fl[1] inside, fl[2] enforced; out (3, P) h, u_a_h, centripetal;
     lower_all (P,), phi_all (P, n) the full rows (INACTIVE where unused); qp_C[:k] and
     qp_lower[n:n + k] the k rows with a lower bound > INACTIVE, qp_upper[n:n + k] = 1e30.
 
@@ -360,9 +359,7 @@ def rows_kernel(
         h = 0.0
         wd = 0.0
         wv = 0.0
-        # Broad phase: a state beyond the covering's extent (extent[s]: max D + a, min V - b,
-        # max V + b, normalised; 1e-9 relative slack for rounding) is outside every
-        # ellipse, every h_i is 0: the loop would add nothing.
+        # Broad phase (stages): beyond the covering's extent no h_i > 0, the loop adds nothing.
         far = (
             d > extent[s, 0] * db * (1.0 + 1e-9)
             or v < extent[s, 1] * w - 1e-9 * w * (1.0 + abs(extent[s, 1]))

@@ -208,7 +208,6 @@ class PyBulletWorld:
             spheres.append(int(sphere))
         self._spheres = tuple(spheres)
         self.last_normals: FloatArray = _frozen(np.zeros((len(spheres), len(self._link_names), 3)))
-        self._lever = _levers(body, cid, self._joints)
         self.move_human(np.tile([0.0, 0.0, 1e3], (len(spheres), 1)))  # far until told
 
     @classmethod
@@ -282,15 +281,6 @@ class PyBulletWorld:
     def motor_force(self) -> FloatArray:
         """(n,) N m (N): velocity-motor force limits, URDF effort or ``DEFAULT_MOTOR_FORCE``."""
         return self._force
-
-    @property
-    def lever_arms(self) -> FloatArray | None:
-        """(n,) m per actuated joint: an upper bound on the distance from the joint's axis to
-        any point of the collision geometry it moves, in every configuration; None where no
-        such constant exists (a prismatic joint). A configuration change dq moves every
-        point of the robot's geometry by at most ``lever_arms @ |dq|`` (``world_log``'s
-        broad phase uses it)."""
-        return self._lever
 
     # -- state ----------------------------------------------------------------
 
@@ -426,48 +416,6 @@ class PyBulletWorld:
         after = self.state()
         self._held_q = np.array(after.q)
         return after
-
-
-def _levers(body: int, cid: int, joints: tuple[int, ...]) -> FloatArray | None:
-    """(n,) m: per actuated joint j, max over the links l it moves of (the lengths of the
-    rigid links between j's frame and l's frame, summed) + (the farthest corner of l's
-    collision AABB from l's frame). With revolute and fixed joints the distance between a
-    link frame and its parent's is constant (a revolute joint turns about an axis through
-    its child's frame), and a link's geometry is rigid in its frame, so this bounds the
-    distance from j's axis to every point j moves in every configuration; a point's
-    displacement under dq is then at most sum_j lever_j |dq_j|. None with a prismatic
-    joint. Measured once, at the loaded configuration."""
-    count = pb.getNumJoints(body, physicsClientId=cid)
-    parent, origin, extent = [], [], []
-    for link in range(count):
-        info = pb.getJointInfo(body, link, physicsClientId=cid)
-        if info[2] not in (pb.JOINT_REVOLUTE, pb.JOINT_FIXED):
-            return None
-        parent.append(int(info[16]))
-        state = pb.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=cid)
-        o = np.array(state[4], dtype=np.float64)
-        lo, hi = (
-            np.array(c, dtype=np.float64) for c in pb.getAABB(body, link, physicsClientId=cid)
-        )
-        corners = np.array(
-            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-        )
-        origin.append(o)
-        extent.append(float(np.linalg.norm(corners - o, axis=1).max()))
-    lever = np.zeros(len(joints))
-    for i, j in enumerate(joints):
-        for link in range(count):
-            reach, k = extent[link], link
-            while k != j and k >= 0:  # walk up to j, summing rigid link lengths
-                reach += (
-                    float(np.linalg.norm(origin[k] - origin[parent[k]])) if parent[k] >= 0 else 0.0
-                )
-                k = parent[k]
-            if k == j:
-                lever[i] = max(lever[i], reach)
-    if not np.all(np.isfinite(lever)):
-        return None
-    return _frozen(lever)
 
 
 class DynamicPlant:

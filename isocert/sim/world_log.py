@@ -8,7 +8,7 @@ Broad phase (conservative: it never changes a logged number). A query of a regio
 beyond ``max_distance`` at its last query reaches ``max_distance + BROAD_PHASE_REACH_M``
 (others reach ``max_distance``: no bound could skip them next step) and so learns the true
 distance d_0 of the region to the robot, or that it is at least that reach. Between queries
-the geometry moves by at most ``lever_arms @ |q - q_0|`` (``PyBulletWorld.lever_arms``: a
+the geometry moves by at most ``lever_arms @ |q - q_0|`` (``lever_arms(world)``: a
 Lipschitz bound over every configuration) and the sphere's centre by |c - c_0|, so
 
     d >= d_0 - lever_arms @ |q - q_0| - |c - c_0|.
@@ -44,6 +44,7 @@ from isocert.sim.loop import (
     RunSpec,
     run,
 )
+from isocert.sim.pybullet_quiet import pb
 from isocert.sim.world import (
     _MODES,
     DEFAULT_MAX_DISTANCE_M,
@@ -59,6 +60,7 @@ __all__ = [
     "PyBulletSession",
     "WorldLogger",
     "geometric_extra",
+    "lever_arms",
     "open_session",
     "run_in_pybullet",
     "world_logger",
@@ -91,7 +93,7 @@ class WorldLogger:
         self.series = np.full((T, R, L), np.nan)
         self.normals = normals
         self._scratch = np.empty((R, L, 3))
-        self.lever = world.lever_arms if broad_phase else None
+        self.lever = lever_arms(world) if broad_phase else None
         self.query_distance = max_distance + (
             BROAD_PHASE_REACH_M if self.lever is not None else 0.0
         )
@@ -334,3 +336,48 @@ def run_in_pybullet(
         log = run(spec, safety, human, s.plant, on_step=s.on_step, progress=progress)
         log.extra.update(s.extra(log.steps))
     return log
+
+
+def lever_arms(world: PyBulletWorld) -> FloatArray | None:
+    """(n,) m: per actuated joint j of ``world``'s robot (an upper bound on the distance from
+    the joint's axis to any point of the collision geometry it moves, in every
+    configuration), max over the links l it moves of (the lengths of the
+    rigid links between j's frame and l's frame, summed) + (the farthest corner of l's
+    collision AABB from l's frame). With revolute and fixed joints the distance between a
+    link frame and its parent's is constant (a revolute joint turns about an axis through
+    its child's frame), and a link's geometry is rigid in its frame, so this bounds the
+    distance from j's axis to every point j moves in every configuration; a point's
+    displacement under dq is then at most sum_j lever_j |dq_j|. None with a prismatic
+    joint. Measured at the world's current configuration (the bound does not depend on it)."""
+    body, cid, joints = world.body_id, world.client_id, world.joint_indices
+    count = pb.getNumJoints(body, physicsClientId=cid)
+    parent, origin, extent = [], [], []
+    for link in range(count):
+        info = pb.getJointInfo(body, link, physicsClientId=cid)
+        if info[2] not in (pb.JOINT_REVOLUTE, pb.JOINT_FIXED):
+            return None
+        parent.append(int(info[16]))
+        state = pb.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=cid)
+        o = np.array(state[4], dtype=np.float64)
+        lo, hi = (
+            np.array(c, dtype=np.float64) for c in pb.getAABB(body, link, physicsClientId=cid)
+        )
+        corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
+        origin.append(o)
+        extent.append(float(np.linalg.norm(corners - o, axis=1).max()))
+    lever = np.zeros(len(joints))
+    for i, j in enumerate(joints):
+        for link in range(count):
+            reach, k = extent[link], link
+            while k != j and k >= 0:  # walk up to j, summing rigid link lengths
+                reach += (
+                    float(np.linalg.norm(origin[k] - origin[parent[k]])) if parent[k] >= 0 else 0.0
+                )
+                k = parent[k]
+            if k == j:
+                lever[i] = max(lever[i], reach)
+    if not np.all(np.isfinite(lever)):
+        return None
+    return _frozen(lever)
