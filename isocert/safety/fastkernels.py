@@ -9,7 +9,7 @@ floating-point operations where NumPy's is known (so the paths agree to rounding
   bit-identical), and the covering's slot in a sorted array of key codes;
 - ``rows_kernel``: ``covering.CoveringCache.scaled``, ``zcbf.barrier_terms``, ``zcbf.cbf_rows``
   and the contact / v_up / hazard logic of ``SafetyFilter.step``;
-- ``finish_kernel``: ``qp.DaqpBackend``'s status, the box clip and ``filter._predicted_exit``.
+- ``finish_kernel``: ``qp.DaqpBackend``'s status, the box clip and ``stages.predicted_exit``.
 
 Compiled on first use and cached on disk (``cache=True``: ``__pycache__`` beside this file,
 or NUMBA_CACHE_DIR). Shapes: P pairs, n joints, k control points, R regions, m ellipses.
@@ -319,6 +319,7 @@ def rows_kernel(
     ss: FloatArray,
     slot: IntArray,
     store: FloatArray,
+    extent: FloatArray,
     ri: IntArray,
     ha: FloatArray,
     cfg: FloatArray,
@@ -333,9 +334,10 @@ def rows_kernel(
 ) -> tuple[int, int, int, bool, int]:
     """Barrier, rows, hazards and the QP rows of one active step (``SafetyFilter.step``).
 
-    store (K, 4, m): normalised D, a, V, b per slot; ha (R, 3) human accelerations; cfg:
-    gamma, dt, and the contact release (zcbf.release_speed): time, minimum, maximum speed.
-    Outputs: fl[1] inside, fl[2] enforced; out (3, P) h, u_a_h, centripetal;
+    store (K, 4, m): normalised D, a, V, b per slot; extent (K, 3): normalised max(D + a),
+    min(V - b), max(V + b) (the broad phase of ``stages``); ha (R, 3) human accelerations;
+    cfg: gamma, dt, and the contact release (zcbf.release_speed): time, minimum, maximum
+    speed. Outputs: fl[1] inside, fl[2] enforced; out (3, P) h, u_a_h, centripetal;
     lower_all (P,), phi_all (P, n) the full rows (INACTIVE where unused); qp_C[:k] and
     qp_lower[n:n + k] the k rows with a lower bound > INACTIVE, qp_upper[n:n + k] = 1e30.
 
@@ -359,7 +361,13 @@ def rows_kernel(
         h = 0.0
         wd = 0.0
         wv = 0.0
-        for i in range(m):
+        # Broad phase (stages): beyond the covering's extent no h_i > 0, the loop adds nothing.
+        far = (
+            d > extent[s, 0] * db * (1.0 + 1e-9)
+            or v < extent[s, 1] * w - 1e-9 * w * (1.0 + abs(extent[s, 1]))
+            or v > extent[s, 2] * w + 1e-9 * w * (1.0 + abs(extent[s, 2]))
+        )
+        for i in range(0 if far else m):
             D = store[s, 0, i] * db
             a = store[s, 1, i] * db
             V = store[s, 2, i] * w
@@ -448,7 +456,7 @@ def finish_kernel(
     """Status of a DAQP answer (as ``DaqpBackend.solve_prepared``: 0 optimal, 1 infeasible
     for exit flag -1, 2 failed for a flag < 1 or a non-finite x); if optimal, clip x (n,)
     to the box in place and, with the guard on, find the first enforced pair (fl[2]) whose
-    state one step ahead leaves S (``filter._predicted_exit``). cfg: dt, braking (0 paper),
+    state one step ahead leaves S (``stages.predicted_exit``). cfg: dt, braking (0 paper),
     v_star, guard (0 off), then v_pfl (P,). Returns (status, pair or -1)."""
     P, n = uJ.shape
     if exitflag == -1:
