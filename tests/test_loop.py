@@ -141,3 +141,30 @@ def test_an_unfiltered_run_into_a_static_obstacle_leaves_s(tmp_path: Path) -> No
     assert run.invariance.worst_safe_set_margin_m_s == float(margin[active].min()) < 0.0
     e_max = cell.regions[0].limits.e_max_J
     assert max(c.energy_J for c in run.contacts) > e_max  # and it hits the person too hard
+
+
+class _FrozenPlant:
+    """A robot that never moves, whatever it is commanded."""
+
+    def step(self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> tuple[Any, Any]:
+        return q, np.zeros_like(qdot)
+
+
+def test_the_loop_does_not_stop_early_while_a_waypoint_is_unreached(tmp_path: Path) -> None:
+    """A closed task ends where it starts, so a robot that never moves is "at the final
+    waypoint, slow" once the reference clock has run out. The loop must not stop the run
+    there: the task-progress check counts 0 waypoints reached, and a cut run is judged
+    incomplete for the wrong reason (it was cut, not slow). It runs the whole horizon."""
+    cell = load_cell(_cell_with({"type": "static", "position": [2.0, 2.0, 2.0]}, tmp_path))
+    from isocert.sim.plan import RunPlan
+
+    plan = RunPlan.from_cell(cell)
+    assert np.linalg.norm(plan.targets[-1] - plan.nominal_path[0]) < 1e-9  # a closed task
+    duration = plan.reference.duration_s + 1.0
+    result = simulate_cell(
+        cell, duration_s=duration, methods=["nominal"], plant_factory=lambda c: _FrozenPlant()
+    )
+    (run,) = result.runs
+    assert run.progress.reached == 0
+    assert run.log.steps == round(duration / cell.spec.controller.dt)
+    assert run.log.cycle_time_s is None

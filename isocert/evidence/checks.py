@@ -27,6 +27,9 @@ from isocert.human import HumanSamples
 from isocert.safety.filter import SafetyFilter
 from isocert.safety.safeset import safe_set_state
 from isocert.sim.loop import GEOM_SERIES_PREFIX, LINK_NORMAL_PREFIX, LINK_SERIES_PREFIX, RunLog
+from isocert.sim.timing import WAYPOINT_TOLERANCE_FRACTION as WAYPOINT_TOLERANCE_FRACTION
+from isocert.sim.timing import WAYPOINT_TOLERANCE_MAX_M as WAYPOINT_TOLERANCE_MAX_M
+from isocert.sim.timing import waypoint_tolerance as waypoint_tolerance
 
 FloatArray = NDArray[np.float64]
 
@@ -407,14 +410,6 @@ def invariance(
     )
 
 
-#: A waypoint counts as reached when the task point comes within this fraction of the
-#: shortest distance between consecutive targets, capped at ``WAYPOINT_TOLERANCE_MAX_M`` [m]:
-#: the filter may deflect the path around a person (path deviation is reported on its own),
-#: but a robot that never moves, or stops short, never reaches the next target.
-WAYPOINT_TOLERANCE_FRACTION = 0.25
-WAYPOINT_TOLERANCE_MAX_M = 0.1
-
-
 @dataclass(frozen=True)
 class TaskProgress:
     """How far a run got along its task: targets (every segment end of every cycle) reached
@@ -447,16 +442,6 @@ class TaskProgress:
             "waypoint_tolerance_m": self.tolerance_m,
             "worst_waypoint_miss_m": self.worst_miss_m,
         }
-
-
-def waypoint_tolerance(targets: FloatArray) -> float:
-    """``WAYPOINT_TOLERANCE_FRACTION`` of the shortest step between consecutive targets
-    (K, 3) m, at most ``WAYPOINT_TOLERANCE_MAX_M``."""
-    targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
-    steps = np.linalg.norm(np.diff(targets, axis=0), axis=1)
-    steps = steps[steps > 0.0]
-    shortest = float(steps.min()) if steps.size else 0.0
-    return min(WAYPOINT_TOLERANCE_FRACTION * shortest, WAYPOINT_TOLERANCE_MAX_M)
 
 
 def task_progress(executed: FloatArray, targets: FloatArray) -> TaskProgress:

@@ -37,7 +37,7 @@ VIEWS = (
 
 def _world(cell: Cell) -> tuple[Any, int, int]:
     """A DIRECT client with the robot at the initial configuration; (pybullet, client, body)."""
-    import pybullet as pb
+    from isocert.sim.pybullet_quiet import pb
 
     cid = int(pb.connect(pb.DIRECT))
     if cid < 0:

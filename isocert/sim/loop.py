@@ -95,6 +95,11 @@ class RunSpec:
     kd: float
     horizon_steps: int
     gamma: float | None = None
+    #: The reference at every segment end (K, 3) m and the tolerance within which one counts
+    #: as reached (``timing.waypoint_tolerance``): the run stops early only once every one
+    #: was reached in order, the rule the task-progress check judges the run by.
+    targets: FloatArray | None = None
+    waypoint_tolerance_m: float = 0.0
 
 
 #: ``RunLog.extra`` keys of the PyBullet distance series (m): the minimum over every robot
@@ -180,6 +185,9 @@ def run(
     final = spec.reference.final_position
     done_at: int | None = None
     settle_steps = round(SETTLE_S / dt)
+    targets = spec.targets
+    reached = 0  # targets reached in order so far (as ``checks.task_progress`` counts them)
+    K = 0 if targets is None else len(targets)
     # Ideal sensing and no guard band: the filter's own pair states are the true ones.
     ideal = (
         np.array_equal(human.seen_position, human.true_position)
@@ -234,7 +242,9 @@ def run(
         if progress is not None and k % 100 == 0:
             progress(k)
         ref_clock += rate * dt
-        if done_at is None and ref_clock >= ref_end:
+        while reached < K and _within(x, targets, reached, spec.waypoint_tolerance_m):
+            reached += 1
+        if done_at is None and ref_clock >= ref_end and reached == K:
             near = float(np.linalg.norm(x - final)) <= CYCLE_TOLERANCE_M
             if near and float(np.linalg.norm(xd)) <= CYCLE_SPEED_M_S:
                 done_at = k
@@ -246,3 +256,8 @@ def run(
     log.extra.update(method.series(log.steps))
     log.trim()
     return log
+
+
+def _within(x: FloatArray, targets: FloatArray | None, i: int, tolerance_m: float) -> bool:
+    """The task point x (3,) m within ``tolerance_m`` of target i of (K, 3)."""
+    return targets is not None and float(np.linalg.norm(x - targets[i])) <= tolerance_m

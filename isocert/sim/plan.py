@@ -44,6 +44,7 @@ from isocert.sim.scenario import (
     pair_spec,
     task_frame_index,
 )
+from isocert.sim.timing import waypoint_tolerance
 
 FloatArray = NDArray[np.float64]
 
@@ -226,6 +227,8 @@ class RunPlan(FilterPlan):
             kd=c.kd,
             horizon_steps=horizon_steps,
             gamma=gamma,
+            targets=self.targets,
+            waypoint_tolerance_m=waypoint_tolerance(self.targets),
         )
         _same("RunSpec.dt", self.dt, spec.dt)
         return spec

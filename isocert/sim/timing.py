@@ -389,3 +389,21 @@ def _build_schedule(
         final=rest_start[0][0],
     )
     return _frozen(w), not closed, sched
+
+
+#: A waypoint counts as reached when the task point comes within this fraction of the
+#: shortest distance between consecutive targets, capped at ``WAYPOINT_TOLERANCE_MAX_M`` [m]:
+#: the filter may deflect the path around a person (path deviation is reported on its own),
+#: but a robot that never moves, or stops short, never reaches the next target.
+WAYPOINT_TOLERANCE_FRACTION = 0.25
+WAYPOINT_TOLERANCE_MAX_M = 0.1
+
+
+def waypoint_tolerance(targets: FloatArray) -> float:
+    """``WAYPOINT_TOLERANCE_FRACTION`` of the shortest step between consecutive targets
+    (K, 3) m, at most ``WAYPOINT_TOLERANCE_MAX_M``."""
+    targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
+    steps = np.linalg.norm(np.diff(targets, axis=0), axis=1)
+    steps = steps[steps > 0.0]
+    shortest = float(steps.min()) if steps.size else 0.0
+    return min(WAYPOINT_TOLERANCE_FRACTION * shortest, WAYPOINT_TOLERANCE_MAX_M)
