@@ -1,8 +1,8 @@
 """What a user reads is part of the evidence: every check of every family, word for word.
 
 For each check family, the full record of each of its checks (``Check.to_json``: name,
-outcome flags, the sentence and the numbers beside it) on six hand-made cases — a pass, a
-fail, an incomplete, no results at all, and limits with overrides (stricter, justified,
+outcome flags, the sentence and the numbers beside it) on eight hand-made cases — a pass, a
+fail, an incomplete, no results at all, no runs, and limits with overrides (stricter, justified,
 unjustified, a pressure-bound contact area) without and with ``--strict`` — equals
 ``tests/data/verdict/sentences.json``; so does each verdict's status, reasons and family
 table (``Verdict.to_json``). The inputs are the dicts of ``tests/test_verdict.py``. The
@@ -37,6 +37,7 @@ from test_verdict import (
     _stress_run,
 )
 
+from isocert.evidence.checks import attribute
 from isocert.evidence.verdict import FAMILIES, Verdict, decide
 from isocert.model.regions_data import region_limits
 
@@ -131,6 +132,26 @@ def _case_nothing() -> Verdict:
     return decide(None, None)
 
 
+def _case_no_runs_two_limits_off() -> Verdict:
+    limits = [dict(LIMITS, e_max_J=0.05, v_pfl_m_s=0.25)]  # two quantities disagree
+    return decide(_results([], limits=limits), _analysis())
+
+
+def _case_one_flag_and_who_drove_the_contact() -> Verdict:
+    lighter = region_limits(
+        "arm", "lower_arms_and_wrist_joints", contact="transient", robot_mass_kg=10.0,
+        human_mass_kg=1.5,
+    ).to_json()  # fmt: skip
+    shared = dict(
+        _event(0.01),
+        robot_speed_m_s=0.0625,
+        person_speed_m_s=0.0375,
+        driver=attribute(0.1, 0.0625, 0.0375),
+    )
+    runs = [_run("nominal", "nominal", [_event(0.5)]), _run(events=[shared])]
+    return decide(_results(runs, limits=[lighter]), _analysis())
+
+
 CASES: dict[str, Callable[[], Verdict]] = {
     "pass": _case_pass,
     "fail": _case_fail,
@@ -138,6 +159,8 @@ CASES: dict[str, Callable[[], Verdict]] = {
     "overrides, not run, strict": _case_not_run_strict,
     "overrides, not run": _case_not_run,
     "no results at all": _case_nothing,
+    "no runs, two limits off": _case_no_runs_two_limits_off,
+    "one flag, who drove the contact": _case_one_flag_and_who_drove_the_contact,
 }
 
 
@@ -191,7 +214,9 @@ def test_every_verdict_record_word_for_word(
 
 def test_the_cases_cover_every_status_and_outcome(actual: dict[str, Any]) -> None:
     statuses = [v["status"] for v in actual["verdicts"].values()]
-    assert statuses == ["PASS", "FAIL", "INCOMPLETE", "FAIL", "INCOMPLETE", "INCOMPLETE"]
+    assert statuses == [
+        "PASS", "FAIL", "INCOMPLETE", "FAIL", "INCOMPLETE", "INCOMPLETE", "FAIL", "PASS"
+    ]  # fmt: skip
     records = [c for f in actual["families"].values() for cs in f.values() for c in cs]
     assert {(c["passed"], c["checked"], c["decisive"], c["baseline"]) for c in records} == {
         (True, True, True, False),  # pass
