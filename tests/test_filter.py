@@ -539,3 +539,82 @@ def test_the_sensing_bound_widens_every_pair(
             safety.set_sensing_bound(bad)
         assert str(info.value) == message
     np.testing.assert_array_equal(safety.control_radius, base + 0.03125)  # unchanged
+
+
+@pytest.mark.parametrize("hot_path", HOT_PATHS)
+def test_the_nominal_step_is_the_regularised_least_squares_and_reports_the_pairs(
+    cell: Cell, cache: CoveringCache, hot_path: str
+) -> None:
+    """No pair within d_max: qddot = argmin |J qddot - (xdd_des - Jdot qdot)|^2 + lam |qddot|^2,
+    here inside the boxes, so the closed form (J^T J + lam I)^-1 J^T t; the pairs' d and
+    v_rel are reported, h = 0, nothing active, inside or clipped (from mutation testing:
+    with qdot = 0 the drift term was never tested)."""
+    safety = _filter(cell, cache, hot_path)
+    q = cell.initial_q
+    qdot = np.array([0.2, -0.3, 0.4, 0.1, 0.0, 0.1])
+    fid = cell.control_points[0].frame_id
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    assert np.linalg.norm(kin.drift[0]) > 0.05  # m/s^2: the drift matters here
+    far = np.array([[5.0, 0.0, 0.0]])
+    far_v = np.array([[0.0, 0.5, 0.0]])
+    zeros = np.zeros((1, 3))
+    xdd = np.array([0.0, -0.5, 0.25])
+    r = safety.step(kin, q, qdot, 0, xdd, far, far_v, zeros)
+    J, lam = kin.jacobian[0], safety.settings.lam
+    t = xdd - kin.drift[0]
+    want = np.linalg.solve(J.T @ J + lam * np.eye(6), J.T @ t)
+    lb, ub = safety.boxes(q, qdot)
+    assert np.all(want > lb) and np.all(want < ub)
+    np.testing.assert_allclose(r.qddot, want, rtol=1e-6, atol=1e-9)
+    diff = kin.position[0] - far[0]
+    rho = float(np.linalg.norm(diff))
+    assert float(r.d[0]) == pytest.approx(rho - float(safety.pairs.radius[0]), abs=1e-12)
+    assert float(r.v_rel[0]) == pytest.approx(float(diff @ (kin.velocity[0] - far_v[0])) / rho)
+    assert (float(r.h[0]), bool(r.active[0]), bool(r.inside[0]), float(r.slack[0])) == (
+        0.0,
+        False,
+        False,
+        0.0,
+    )
+    assert (r.fallback, r.infeasible, r.a_max_clipped, r.status) == (False, False, False, "optimal")
+    assert r.v_max.shape == (1,) and r.a_max.shape == (1,) and float(r.v_max[0]) > 0.0
+
+
+def test_without_pairs_and_with_a_failed_solver_the_step_stays_in_the_boxes(
+    cell: Cell, cache: CoveringCache
+) -> None:
+    from isocert.safety.filter import FilterSettings, PairSpec, SafetyFilter
+
+    empty = np.zeros(0)
+    none = np.zeros(0, dtype=np.intp)
+    safety = SafetyFilter(
+        PairSpec(none, none, empty, empty, empty),
+        cell.qdot_max,
+        cell.qddot_max,
+        cell.robot.q_lower,
+        cell.robot.q_upper,
+        DaqpBackend(),
+        FilterSettings(hot_path="numpy"),
+        cache,
+    )
+    q, qdot = cell.initial_q, np.array([0.2, -0.3, 0.4, 0.1, 0.0, 0.1])
+    fid = cell.control_points[0].frame_id
+    kin = cell.robot.point_kinematics(q, qdot, [fid])
+    xdd = np.array([0.0, -0.5, 0.25])
+    r = safety.step(kin, q, qdot, 0, xdd, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+    J, t = kin.jacobian[0], xdd - kin.drift[0]
+    want = np.linalg.solve(J.T @ J + safety.settings.lam * np.eye(6), J.T @ t)
+    np.testing.assert_allclose(r.qddot, want, rtol=1e-6, atol=1e-9)
+    assert (r.d.shape, r.active.shape, r.fallback, r.infeasible, r.status) == (
+        (0,),
+        (0,),
+        False,
+        False,
+        "optimal",
+    )
+    safety.backend = _BrokenBackend()
+    lb, ub = safety.boxes(q, qdot)
+    failed = safety.step(kin, q, qdot, 0, xdd, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+    np.testing.assert_array_equal(failed.qddot, np.clip(np.zeros(6), lb, ub))
+    assert (failed.infeasible, failed.status, failed.fallback) == (True, "failed", False)
+    assert safety.solver_errors == ["RuntimeError: solver crashed"]
