@@ -532,6 +532,22 @@ def test_parsing_the_packaged_text_gives_the_loaded_regions() -> None:
             "regions.face.areas[0].pressure_quasi_static: unit 'bar' is not one of N/cm^2, Pa",
         ),
         (
+            '    effective_mass: {value: 4.4, unit: kg, sources: "2+", table: A.3, '
+            'edition: "ISO/TS 15066:2016"}\n    spring_constant: {value: 75,',
+            "    effective_mass: 4.4\n    spring_constant: {value: 75,",
+            "regions.face.effective_mass: expected a mapping, got 4.4",
+        ),
+        (
+            "  face:\n    name: face\n",
+            "  face: 3\n  old_face:\n    name: face\n",
+            "regions.face: expected a mapping, got 3",
+        ),
+        (
+            "{value: 4.4, unit: kg,",
+            "{value: 0, unit: kg,",
+            "regions.skull_and_forehead.effective_mass: value 0 is not a number > 0",
+        ),
+        (
             "    force_quasi_static: {value: 65, unit: N,",
             "    force_quasi_static: {value: 65, unit: kN,",
             "regions.face.force_quasi_static: unit 'kN' is not one of N",
@@ -571,6 +587,13 @@ def test_a_data_file_that_is_not_a_mapping_or_has_no_areas() -> None:
             1,
         )
     )
+    unnamed = parse_body_regions(
+        text.replace("    name: face\n", "", 1).replace(
+            "transient_factor: 2\n", "transient_factor: 0.5\n"
+        )
+    )
+    assert (unnamed["face"].name, unnamed["neck"].transient_factor) == ("face", 0.5)
+    assert unnamed["neck"].force_transient_N == 0.5 * unnamed["neck"].force_quasi_static.value
     face = unit_si["face"]
     assert (face.stiffness.value, face.stiffness.unit, face.stiffness.published_unit) == (
         75000.0,

@@ -22,7 +22,7 @@ from typing import Any
 import pytest
 
 from isocert.errors import ModelError
-from isocert.model.pfl_limits import limits_with_robot_mass
+from isocert.model.pfl_limits import limits_for_region, limits_with_robot_mass
 from isocert.model.regions import (
     max_energy,
     pfl_speed,
@@ -72,6 +72,24 @@ LIMIT_CASES: dict[str, Callable[[], Any]] = {
         ),
         4.0,
     ).to_json(),
+    "overrides equal to the standard": lambda: region_limits(
+        "arm", "lower_arms_and_wrist_joints", contact="transient", robot_mass_kg=10.0,
+        force_N=320.0, stiffness_N_per_m=40000.0, human_mass_kg=2.0,
+    ).to_json(),
+    "justified, other m_r": lambda: limits_with_robot_mass(
+        region_limits(
+            "hand", "hands_and_fingers", contact="transient", robot_mass_kg=10.0,
+            force_N=400.0, justification="measured on the padded tool",
+        ),
+        2.5,
+        "measured",
+    ).to_json(),
+    "pure, area without its source": lambda: limits_for_region(
+        "arm", get_region("lower_arms_and_wrist_joints"), contact="transient",
+        robot_mass_kg=10.0, contact_area_m2=1e-4,
+    ).to_json(),
+    "table, area without its source": lambda: cell_region_table(10.0, "x", 1e-4)[0].to_json(),
+    "reduced mass of tiny masses": lambda: reduced_mass(1e-300, 1e-300),
 }  # fmt: skip
 
 ERROR_CASES: dict[str, Callable[[], object]] = {
@@ -80,6 +98,16 @@ ERROR_CASES: dict[str, Callable[[], object]] = {
     "bad contact": lambda: region_limits("a", "chest", contact="impact", robot_mass_kg=10.0),
     "inline missing": lambda: region_limits(
         "x", None, contact="transient", robot_mass_kg=10.0, force_N=10.0
+    ),
+    "inline mass missing": lambda: region_limits(
+        "x", None, contact="transient", robot_mass_kg=10.0, force_N=10.0, stiffness_N_per_m=1.0
+    ),
+    "inline stiffness missing": lambda: region_limits(
+        "x", None, contact="transient", robot_mass_kg=10.0, force_N=10.0, human_mass_kg=1.0
+    ),
+    "two close regions": lambda: get_region("arm"),
+    "F_p overflow": lambda: region_limits(
+        "x", "chest", contact="transient", robot_mass_kg=10.0, contact_area_m2=1e303
     ),
     "inline area": lambda: region_limits(
         "x", None, contact="transient", robot_mass_kg=10.0, force_N=10.0,
