@@ -214,10 +214,14 @@ def _filter(cell: Cell, cache: CoveringCache, hot_path: str, **changes: object):
 
 
 def _brake_of(safety, kin, q, qdot, human) -> np.ndarray:
+    """The one-pair fallback brake by hand: joints that move the point along u_s to the box
+    corner away from the person, the others (|u_s^T J_j| <= 1e-3 of the largest) to rest."""
     lb, ub = safety.boxes(q, qdot)
     diff = kin.position[0] - human[0]
     uJ = (diff / np.linalg.norm(diff)) @ kin.jacobian[0]
-    return np.where(uJ > 0.0, ub, lb)
+    helps = np.abs(uJ) > 1e-3 * np.abs(uJ).max()
+    rest = np.clip(-qdot / safety.settings.dt, lb, ub)
+    return np.where(helps, np.where(uJ > 0.0, ub, lb), rest)
 
 
 HOT_PATHS = ["fast", "numpy"]
@@ -389,8 +393,8 @@ def _line_pair(v: float):
 
 
 def test_the_guards_bound_is_the_safe_sets_braking_curve() -> None:
-    from isocert.safety.filter import _bound
     from isocert.safety.safeset import braking_bound, make_safe_set
+    from isocert.safety.stages import braking_bound_at as _bound
 
     sets = [
         make_safe_set(0.25, 1.0, 2.0),  # paper: B = max(0.25, min(1, sqrt(4 d)))
@@ -409,8 +413,8 @@ def test_the_guards_bound_is_the_safe_sets_braking_curve() -> None:
 
 
 def test_the_look_ahead_guard_by_hand() -> None:
-    from isocert.safety.filter import _hazard_reason, _predicted_exit
     from isocert.safety.safeset import braking_bound, make_safe_set
+    from isocert.safety.stages import hazard_reason, predicted_exit
 
     slow = make_safe_set(0.25, 1.0, 0.125)  # B = 0.25 m/s below d = 0.25 m (sqrt(0.25 d))
     fast = make_safe_set(0.25, 1.0, 2.0)  # B = sqrt(4 d) between 0.015625 m and 0.25 m
@@ -419,7 +423,7 @@ def test_the_look_ahead_guard_by_hand() -> None:
     one, zero, on = np.array([[1.0]]), np.zeros(1), np.array([True])
 
     def exit_pair(p, qddot: float, drift: float = 0.0, dt: float = 0.25) -> int:
-        return _predicted_exit(geo, one, np.array([drift]), zero, np.array([qddot]), [p], on, dt)
+        return predicted_exit(geo, one, np.array([drift]), zero, np.array([qddot]), [p], on, dt)
 
     # v_next = -0.5 + 1 x 0.25 = -0.25 = -B(d_next = 0.1875): on the curve is inside S
     assert float(braking_bound(np.array([0.1875]), slow)[0]) == 0.25
@@ -430,13 +434,13 @@ def test_the_look_ahead_guard_by_hand() -> None:
     # v_next = -0.5 at d_next = 0.25 - 0.125 = 0.125, where B = sqrt(0.5) > 0.5: inside
     assert exit_pair(fast, 0.0) == -1
     assert exit_pair(fast, -2.0) == 0  # v_next = -1, d_next = 0: outside
-    assert _predicted_exit(geo, one, zero, zero, np.zeros(1), [slow], ~on, 0.25) == -1
+    assert predicted_exit(geo, one, zero, zero, np.zeros(1), [slow], ~on, 0.25) == -1
     # a contact exactly at d = 0 is a contact, not "outside the covering"
     from dataclasses import replace
 
     touching = replace(geo, d=np.array([0.0]))
-    assert _hazard_reason(touching, np.array([True]), 0) == "contact"
-    assert _hazard_reason(geo, np.array([False]), 0) == "outside the covering while approaching"
+    assert hazard_reason(touching, 0) == "contact"
+    assert hazard_reason(geo, 0) == "outside the covering while approaching"
 
 
 def test_the_boxes_by_hand() -> None:

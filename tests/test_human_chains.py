@@ -135,6 +135,7 @@ def test_synthetic_segment_of_an_unknown_region_is_refused(tmp_path: Path) -> No
 # ------------------------------------------------------------------------- recorded
 
 
+@pytest.mark.suite  # the whole handover take of ../shared
 def test_recorded_chain_interpolates_the_two_segments(tmp_path: Path, shared_dir: Path) -> None:
     base = {
         "type": "vicon_csv",
@@ -173,6 +174,7 @@ def test_recorded_chain_interpolates_the_two_segments(tmp_path: Path, shared_dir
     np.testing.assert_allclose(pc[:, 1], pb[:, 2], atol=1e-9)
 
 
+@pytest.mark.suite  # the whole handover take of ../shared
 def test_recorded_chain_errors_name_the_key(tmp_path: Path, shared_dir: Path) -> None:
     motion = {"type": "vicon_csv", "file": _vicon(shared_dir)}
     regions = [{"id": "arm", "region": "lower_arms_and_wrist_joints"}]
@@ -200,6 +202,7 @@ def test_recorded_chain_errors_name_the_key(tmp_path: Path, shared_dir: Path) ->
 # ------------------------------------------------------------------------- body preset
 
 
+@pytest.mark.suite  # the whole handover take of ../shared
 def test_upper_body_preset_on_vicon_and_bvh(tmp_path: Path, shared_dir: Path) -> None:
     vicon = {"type": "vicon_csv", "file": _vicon(shared_dir)}
     cell = load_cell(_write(tmp_path, _cell({"body": "upper_body", "motion": vicon}), "v.yaml"))
@@ -226,6 +229,7 @@ def test_upper_body_preset_on_vicon_and_bvh(tmp_path: Path, shared_dir: Path) ->
     assert np.all(np.isfinite(motion_source(cell, 0).sample(np.array([1.0]))[0]))
 
 
+@pytest.mark.suite  # the whole handover take of ../shared
 def test_upper_body_preset_refusals(tmp_path: Path, shared_dir: Path) -> None:
     vicon = {"type": "vicon_csv", "file": _vicon(shared_dir)}
     regions = [{"id": "arm", "region": "lower_arms_and_wrist_joints"}]

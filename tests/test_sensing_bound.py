@@ -56,6 +56,7 @@ def test_the_true_position_lies_inside_the_bound_at_every_step(
     assert bad == 0
 
 
+@pytest.mark.suite  # the whole takes of ../shared (the truth fixture)
 @pytest.mark.parametrize("latency", [0.05, 0.1])
 def test_without_latency_compensation_the_bound_is_violated(
     truth: HumanSamples, latency: float
@@ -112,6 +113,7 @@ def test_the_bound_without_its_acceleration_term_is_violated(shared_dir: Path) -
     assert np.sum(err > seen.position_bound) > 100
 
 
+@pytest.mark.suite
 def test_the_bound_without_its_frame_mismatch_term_is_violated(
     shared_dir: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -209,9 +211,10 @@ def test_without_latency_compensation_the_paper_arm_is_hit(
 ) -> None:
     """Closed loop, kinematic plant, the paper cell's tool and arm with a 60 Hz camera,
     2 mm noise and 100 ms latency (the issue's camera): with the estimate predicted over
-    the latency the filter keeps the true state inside S and never touches (cycle within
-    1 % of ideal sensing's 4.858 s); with the frame taken as current on arrival the robot
-    leaves the true S and hits the arm above E_max (measured: 29 steps, 8.8 E_max)."""
+    the latency the filter keeps the true state inside S and never touches, its cycle at
+    most 1.25x the same gamma's cycle with ideal sensing (issue 12; measured within 2 %);
+    with the frame taken as current on arrival the robot leaves the true S and hits the arm
+    (measured: 29 steps outside S, 8.8 E_max, before the whole-body brake)."""
     import functools
 
     import isocert.sim.scenario as scenario
@@ -232,8 +235,14 @@ def test_without_latency_compensation_the_paper_arm_is_hit(
             plant_factory=lambda c: KinematicPlant(c.spec.controller.dt),
         ).runs[0]  # fmt: skip
         outcome[compensate] = run
+    ideal = simulate_cell(
+        load_cell(_camera_cell(tmp_path, rate_hz=500, noise_std=0.0, latency=0.0)),
+        gammas=[15.0], cache=cache,
+        plant_factory=lambda c: KinematicPlant(c.spec.controller.dt),
+    ).runs[0]  # fmt: skip
     good, late = outcome[True], outcome[False]
     assert good.invariance.steps_outside_safe_set == 0 and not good.contacts
-    assert good.cycle_time_s is not None and good.cycle_time_s < 1.01 * 4.858
+    assert ideal.cycle_time_s is not None and good.cycle_time_s is not None
+    assert good.cycle_time_s <= 1.25 * ideal.cycle_time_s
     assert late.invariance.steps_outside_safe_set > 0 and late.contacts
     assert float(late.log.d.min()) < 0.0
