@@ -457,6 +457,8 @@ def test_steps_outside_s_and_a_covering_outside_s_fail() -> None:
     v = decide(_results(), _analysis(outside_points=1))
     assert [c.family for c in _failed(v)] == ["covering"]
     assert v.exit_code == 1
+    assert "has 1 boundary sample outside S" in _text(v)  # singular, as read
+    assert "has 2 boundary samples outside S" in _text(decide(_results(), _analysis(2)))
 
 
 def test_the_verdict_does_not_modify_its_inputs() -> None:
@@ -657,7 +659,7 @@ def test_the_reasons_of_a_fail_word_for_word() -> None:
     assert (v.status, v.exit_code) == ("FAIL", 1)
     assert v.reasons == (
         "tool0:arm: covering of 100 ellipses at the initial configuration has 1 boundary "
-        "samples outside S (coverage 99.98 % of S); an ellipse leaves S, so h > 0 does not "
+        "sample outside S (coverage 99.98 % of S); an ellipse leaves S, so h > 0 does not "
         "imply safety.",
         "zcbf_gamma15: 2 of 600 active steps outside S, first at 3.500 s, worst margin -0.1 m/s "
         "(controller: 3 steps outside the covering, 2 infeasible, 4 fallback).",

@@ -166,7 +166,7 @@ def covering_checks(analysis: Analysis | None) -> list[Check]:
         n_out, frac = cov.outside_points, cov.coverage
         n = len(cov.ellipses)
         ok = n_out == 0
-        verb = "no boundary sample" if ok else f"{n_out} boundary samples"
+        verb = "no boundary sample" if ok else f"{n_out} boundary sample{'' if n_out == 1 else 's'}"
         msg = (
             f"{p.pair}: covering of {n} ellipses at the initial configuration has {verb} "
             f"outside S (coverage {100 * frac:.2f} % of S)"

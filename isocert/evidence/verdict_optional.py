@@ -235,7 +235,7 @@ def _stress_group(stress: Mapping[str, Any]) -> list[Check]:
             most += f", replay `isocert simulate {replay[i]}`"
         msg = (
             f"Stress test: {len(outside)} of {len(runs)} runs have active steps outside S "
-            f"({steps} steps, "
+            f"({steps} step{'' if steps == 1 else 's'}, "
             f"{most}; {m_txt}; {ctrl})."
         )
     else:
