@@ -98,13 +98,16 @@ def test_analysis_round_trips_key_for_key_and_in_order(nominal: bool) -> None:
         assert typed.nominal_trajectory is None
 
 
-def test_the_demo_analysis_json_round_trips_if_present() -> None:
-    """The file ``make demo`` writes (when the repository has one) reads back to itself."""
-    path = Path(__file__).resolve().parents[1] / "reports" / "ur5_paper" / "analysis.json"
-    if not path.is_file():
-        pytest.skip("no reports/ur5_paper/analysis.json (run `make demo`)")
-    text = path.read_text(encoding="utf-8")
-    data = json.loads(text)
+def test_the_paper_cells_analysis_json_round_trips() -> None:
+    """What ``isocert analyze`` writes for the bundled paper cell (nominal walk included)
+    reads back to the same text, key order and all."""
+    from isocert.jobs.analysis import analyze_cell
+    from isocert.model.build import load_cell
+
+    repo = Path(__file__).resolve().parents[1]
+    data = analyze_cell(load_cell(repo / "cells" / "ur5_paper.yaml")).to_json()
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    assert data["nominal_trajectory"] is not None
     assert json.dumps(Analysis.from_json(data).to_json(), indent=2, allow_nan=False) + "\n" == text
 
 
