@@ -162,9 +162,20 @@ def test_junit_fails_on_energy_and_invariance(local_two: StressResult) -> None:
         assert [c.get("name") for c in cases] == [
             "arm: worst contact energy <= E_max",
             "forward invariance: no step outside S",
+            "robot links",  # the kinematic loop checked no link geometry: never green
         ]
         failures = [c.find("failure") for c in cases]
-        assert [f is not None for f in failures] == [failing, failing]
+        assert [f is not None for f in failures] == [failing, failing, False]
+        error = cases[2].find("error")
+        assert error is not None and error.get("type") == "NotChecked"
+        assert "--pybullet" in str(error.get("message"))
+        assert (suite.get("errors"), root.get("errors"), root.get("tests")) == ("1", "1", "3")
+    pybullet = dataclasses.replace(
+        clean, settings=dataclasses.replace(clean.settings, plant="pybullet")
+    )
+    suite = ET.fromstring(stress_junit(pybullet)).find("testsuite")
+    assert suite is not None and suite.get("errors") == "0"
+    assert [c.get("name") for c in suite.findall("testcase")][-1] != "robot links"
     assert bad.worst_cases()[0].index == 2
     agg = bad.to_json(timings=False)["aggregate"]["gammas"][0]
     assert agg["regions"][0]["samples_over_e_max"] == 1

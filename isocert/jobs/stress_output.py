@@ -155,7 +155,12 @@ def _strip_timing(run_json: dict[str, Any]) -> dict[str, Any]:
 
 def stress_junit(result: StressResult) -> bytes:
     """JUnit XML: testsuite "stress", one testcase per region (worst contact energy <= E_max
-    over every sample and gamma) and one for forward invariance (no step outside S)."""
+    over every sample and gamma), one for forward invariance (no step outside S) and, in the
+    kinematic loop, "robot links" as an ``<error type="NotChecked">`` (the links' geometry
+    was not checked: a CI job must not read the file as green; the same check as the
+    verdict's, ``evidence.verdict_runs.LINKS_CHECK``)."""
+    from isocert.evidence.verdict_runs import LINKS_CHECK, LINKS_NOT_CHECKED
+
     root = ET.Element("testsuites", name="isocert stress")
     cases: list[tuple[str, str | None, str]] = []
     for k, rid in enumerate(result.regions):
@@ -175,9 +180,12 @@ def stress_junit(result: StressResult) -> bytes:
         text += f"; most in sample {o.index} at gamma {r.gamma:g}"
     cases.append(("forward invariance: no step outside S", text if outside else None, text))
     failures = sum(f is not None for _, f, _ in cases)
+    unchecked = None
+    if result.settings.plant != "pybullet":
+        unchecked = f"{LINKS_NOT_CHECKED}; re-run `isocert stress CELL --pybullet` to check them"
     suite = ET.SubElement(
-        root, "testsuite", name="stress", tests=str(len(cases)), failures=str(failures),
-        errors="0", skipped="0", time="0",
+        root, "testsuite", name="stress", tests=str(len(cases) + (unchecked is not None)),
+        failures=str(failures), errors=str(int(unchecked is not None)), skipped="0", time="0",
     )  # fmt: skip
     props = ET.SubElement(suite, "properties")
     for key, value in (
@@ -193,8 +201,14 @@ def stress_junit(result: StressResult) -> bytes:
         if failure is not None:
             ET.SubElement(case, "failure", message=failure, type="StressFailure").text = failure
         ET.SubElement(case, "system-out").text = text
-    root.set("tests", str(len(cases)))
+    if unchecked is not None:
+        case = ET.SubElement(
+            suite, "testcase", classname="isocert.jobs.stress", name=LINKS_CHECK, time="0"
+        )
+        ET.SubElement(case, "error", message=unchecked, type="NotChecked").text = unchecked
+    root.set("tests", str(len(cases) + (unchecked is not None)))
     root.set("failures", str(failures))
+    root.set("errors", str(int(unchecked is not None)))
     ET.indent(root)
     data: bytes = ET.tostring(root, encoding="utf-8", xml_declaration=True)
     return data
