@@ -24,8 +24,8 @@ demo: $(STAMP)
 	@echo "whole body: reports/ur5_paper_whole_body/report.html (robot_spheres.png: what is protected)"
 
 test: $(STAMP)
-	$(BIN)/ruff check isocert tests benchmarks
-	$(BIN)/ruff format --check isocert tests benchmarks
+	$(BIN)/ruff check isocert tests benchmarks tools
+	$(BIN)/ruff format --check isocert tests benchmarks tools
 	$(BIN)/mypy isocert
 	$(BIN)/pytest -q
 
