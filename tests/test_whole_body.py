@@ -63,7 +63,10 @@ def test_crossing_whole_body_passes(tmp_path: Path) -> None:
 def test_static_hand_whole_body_never_enters_faster_than_v_pfl(tmp_path: Path) -> None:
     cell = REPO / "cells" / "scenarios" / "static_hand_forearm_whole_body.yaml"
     code, output, run = _run(tmp_path, cell)
-    assert code in (0, 3), output  # the forearm may wait at the hand: INCOMPLETE
+    # The forearm waits at the hand and the task does not complete: INCOMPLETE, the honest
+    # outcome the issue allows (a contact above E_max is not).
+    assert code == 3, output
+    assert not run["completed"]
     (region,) = run["regions"]
     assert region["energy_ratio"] <= 1.0
     v_pfl = 1.359  # hands_and_fingers at m_r 10 kg (isocert regions --cell)
