@@ -893,7 +893,7 @@ def test_a_clean_certificate_and_stress_test_pass_and_are_cited() -> None:
         (
             {"stress": _stress([0.01, 0.05])},
             "0.05 J > E_max 0.045 J (1.11 E_max, sample 1 at gamma 15 1/s, replay "
-            "`isocert simulate worst/1.yaml`); 1 of 2 runs over E_max",
+            "`isocert simulate worst/1.yaml` in the results folder); 1 of 2 runs over E_max",
         ),
         ({"stress": _stress([0.01], outside=4)}, "1 of 1 runs have active steps outside S (4"),
         ({"stress": _stress([0.01], sustained=2)}, "2 sustained contacts (longer than"),

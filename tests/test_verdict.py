@@ -643,7 +643,7 @@ def test_the_reasons_of_a_pass_word_for_word() -> None:
         "Stress test: 2 of 2 runs met the person, 2 completed their task cycle.",
         "Stress test, arm over 2 samples (2 runs): worst contact energy 0.01 J <= E_max 0.045 J "
         "(0.22 E_max, sample 0 at gamma 15 1/s, replay `isocert simulate "
-        "worst/sample_0000.yaml`); 0 of 2 runs over E_max.",
+        "worst/sample_0000.yaml` in the results folder); 0 of 2 runs over E_max.",
         "Stress test: 0 of 2 runs have an active step outside S (worst margin +0.02 m/s; "
         "controller: 0 infeasible and 0 fallback steps in all; 0 sustained contacts).",
         "Stress test: no contact longer than 0.1 s in 2 runs over 2 samples.",

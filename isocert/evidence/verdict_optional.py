@@ -196,7 +196,7 @@ def _stress_group(stress: Mapping[str, Any]) -> list[Check]:
         ok = not over
         where = f"sample {i} at gamma {float(r['gamma']):g} 1/s"
         if i in replay and e > 0.0:
-            where += f", replay `isocert simulate {replay[i]}`"
+            where += f", replay `isocert simulate {replay[i]}` in the results folder"
         msg = (
             f"Stress test, {rid} over {_plural(len(samples), 'sample')} ({len(rows)} runs): worst "
             "contact "
@@ -232,7 +232,7 @@ def _stress_group(stress: Mapping[str, Any]) -> list[Check]:
         i, r = max(outside, key=lambda x: (int(x[1]["steps_outside_safe_set"]), -x[0]))
         most = f"most in sample {i} at gamma {float(r['gamma']):g} 1/s"
         if i in replay:
-            most += f", replay `isocert simulate {replay[i]}`"
+            most += f", replay `isocert simulate {replay[i]}` in the results folder"
         msg = (
             f"Stress test: {len(outside)} of {len(runs)} runs have active steps outside S "
             f"({steps} step{'' if steps == 1 else 's'}, "
