@@ -96,6 +96,7 @@ def simulate(
     from isocert.jobs.simulate_pool import resolve_workers
     from isocert.model.build import load_cell
     from isocert.report.analysis_figures import write_analysis
+    from isocert.report.background import BackgroundFiles
     from isocert.safety.covering import CoveringCache
 
     gammas = _gammas(gamma, ctx.args)
@@ -121,27 +122,37 @@ def simulate(
     _run(lambda: preflight(loaded, gammas=gammas, duration_s=duration, seed=seed))
     _print_startup_warnings(loaded)
     plan = planned_runs(loaded, gammas)
-    _run(lambda: resolve_workers(workers, len(plan)))
+    side_by_side = _run(lambda: resolve_workers(workers, len(plan))) > 1
     cache = CoveringCache(loaded.spec.safety.ellipses)
     analysis = _run(lambda: analyze_cell(loaded, cache=cache, nominal=False))
-    result = _run(
-        lambda: _simulate_with_progress(
-            loaded, gammas, solver, seed, duration, [_label(m, g) for m, g in plan], cache, workers
+    # the cell's own files on the other core while this one samples the human motion
+    ahead = BackgroundFiles.start(lambda d: write_analysis(analysis, d)) if side_by_side else None
+    try:
+        labels = [_label(m, g) for m, g in plan]
+        result = _run(
+            lambda: _simulate_with_progress(
+                loaded, gammas, solver, seed, duration, labels, cache, workers
+            )
         )
-    )
-    from isocert.evidence.provenance import provenance
+        from isocert.evidence.provenance import provenance
 
-    meta = _meta(ctx, gamma=gammas) | {"provenance": provenance(loaded)}
-    # The verdict of THIS run, from its results in memory (never re-read from --out).
-    verdict = decide(result.to_json() | meta, analysis.to_json(), strict=strict)
+        meta = _meta(ctx, gamma=gammas) | {"provenance": provenance(loaded)}
+        # The verdict of THIS run, from its results in memory (never re-read from --out).
+        verdict = decide(result.to_json() | meta, analysis.to_json(), strict=strict)
 
-    def write(stage: Path) -> None:
-        write_analysis(analysis, stage)
-        write_results(result, stage, meta)
-        _render(stage, verdict, report=report, pdf=not no_pdf)
-        _manifest(stage, str(meta["command"]), loaded)
+        def write(stage: Path) -> None:
+            if ahead is not None:
+                ahead.into(stage)
+            else:
+                write_analysis(analysis, stage)
+            write_results(result, stage, meta)
+            _render(stage, verdict, report=report, pdf=not no_pdf)
+            _manifest(stage, str(meta["command"]), loaded)
 
-    _run(lambda: _staged(out, write))
+        _run(lambda: _staged(out, write))
+    finally:  # its temporary folder goes in every case
+        if ahead is not None:
+            ahead.stop()
     _print_runs(result.to_json())
     console.print(f"wrote results.json and {len(result.runs)} time series to {escape(str(out))}/")
     _finish(verdict, out, report=report, pdf=not no_pdf, junit=junit, verdict_json=verdict_json)

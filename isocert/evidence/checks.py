@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from isocert.errors import ModelError
+from isocert.evidence.nearest import nearest_distances
 from isocert.evidence.sensing_checks import SensingBound as SensingBound
 from isocert.evidence.sensing_checks import sensing_bound_check as sensing_bound_check
 from isocert.human import HumanSamples
@@ -383,7 +383,7 @@ def path_deviation(executed: FloatArray, nominal_path: FloatArray) -> tuple[floa
     """(max, rms) distance [m] from each executed point (T, 3) to the nominal path (M, 3)."""
     if len(executed) == 0:
         return 0.0, 0.0
-    dist, _ = cKDTree(nominal_path).query(executed)
+    dist = nearest_distances(executed, nominal_path)
     return float(np.max(dist)), float(np.sqrt(np.mean(dist * dist)))
 
 

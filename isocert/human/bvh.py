@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from isocert.errors import CellError, ModelError
 from isocert.human.motion import FloatArray
@@ -246,6 +245,8 @@ def _forward_kinematics(
     joints: list[_BvhJoint], data: FloatArray, euler: str, rotation_order: str | None
 ) -> list[FloatArray]:
     """Global positions (F, 3) per joint, in file units."""
+    from scipy.spatial.transform import Rotation  # scipy.spatial: ~0.25 s to import
+
     F = len(data)
     rotations: list[Rotation] = []
     positions: list[FloatArray] = []

@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
 
 from isocert.errors import ModelError
 
@@ -167,6 +166,8 @@ class Placement:
                 )
         object.__setattr__(self, "offset", (float(offset[0]), float(offset[1]), float(offset[2])))
         object.__setattr__(self, "rotation_rpy_deg", (float(rpy[0]), float(rpy[1]), float(rpy[2])))
+        from scipy.spatial.transform import Rotation  # scipy.spatial: ~0.25 s to import
+
         rotation = Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
         object.__setattr__(self, "_rotation", frozen(rotation))
 

@@ -29,10 +29,12 @@ import io
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from scipy.interpolate import BSpline, PchipInterpolator, make_smoothing_spline
+
+if TYPE_CHECKING:  # scipy.interpolate is imported where a take is read (~0.1 s, with scipy)
+    from scipy.interpolate import BSpline
 
 from isocert.errors import CellError, ModelError
 from isocert.human.motion import (
@@ -321,6 +323,8 @@ def _gap_fill(
     interior = np.flatnonzero(missing[first : last + 1]) + first
     if len(interior):
         if method == "pchip":
+            from scipy.interpolate import PchipInterpolator
+
             filled[interior] = PchipInterpolator(t[ok], y[ok], axis=0)(t[interior])
         else:
             filled[interior] = np.column_stack(
@@ -421,6 +425,8 @@ def _fit(
         for r, s in mapping.items()
     ]
     stacked = np.concatenate([p.filled for p in parts], axis=1)  # (F, P * 3)
+    from scipy.interpolate import make_smoothing_spline
+
     lam = 1.0 / ((1.0 / take.rate_hz) * (2.0 * np.pi * smoothing_hz) ** 4)
     spline = make_smoothing_spline(t, stacked, lam=lam)
     for p in parts:  # shared by later calls: read-only

@@ -42,7 +42,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import ConvexHull, QhullError
 
 from isocert.errors import ModelError
 
@@ -300,6 +299,8 @@ def _unit_sphere_polytope(n: int = 162) -> FloatArray:
     phi = np.arccos(1 - 2 * k / n)
     theta = math.pi * (1 + 5**0.5) * k
     pts = np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)])
+    from scipy.spatial import ConvexHull  # ~0.25 s to import: only for link spheres
+
     inradius = float(np.min(-ConvexHull(pts).equations[:, 3]))
     out: FloatArray = pts / inradius
     return out
@@ -389,6 +390,8 @@ def sample_surface(shape: Shape, n: int, rng: np.random.Generator) -> FloatArray
 
 def _edges(points: FloatArray) -> tuple[FloatArray, NDArray[np.intp]]:
     """Hull vertices (m, 3) and hull edges (e, 2) indices; all pairs for a flat point set."""
+    from scipy.spatial import ConvexHull, QhullError
+
     try:
         hull = ConvexHull(points)
     except (QhullError, ValueError):

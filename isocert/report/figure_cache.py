@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -52,6 +53,7 @@ def default_dir() -> Path | None:
     return None if base is None else base / "figures"
 
 
+@functools.cache
 def _matplotlib_version() -> str:
     """matplotlib's version from its metadata (importing it takes ~0.15-0.3 s)."""
     from importlib.metadata import PackageNotFoundError, version
