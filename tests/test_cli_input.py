@@ -588,3 +588,21 @@ def test_paths_with_markup_are_printed_verbatim(tmp_path: Path) -> None:
     result = run("regions", "--cell", str(cell))
     assert result.exit_code == 0, result.output
     assert f"{cell.name}" in result.stdout and "a[/]b" in result.stdout  # verbatim, no markup
+
+
+def test_an_unknown_segment_names_its_region_key(tmp_path: Path) -> None:
+    data = bundled()
+    take = Path(__file__).parent / "data" / "human_motion" / "hammering_frames_381_700.csv"
+    data["human"]["motion"] = {
+        "type": "vicon_csv",
+        "file": str(take),
+        "segments": {g["id"]: "right_hand" for g in data["human"]["regions"]},
+    }
+    data["human"]["motion"]["segments"][data["human"]["regions"][-1]["id"]] = "right_hnd"
+    cell = write_cell(tmp_path, data)
+    key = f"human.motion.segments.{data['human']['regions'][-1]['id']}"
+    err = assert_bad_input(run("validate", str(cell)), "['right_hnd']", "right_hand")
+    assert err.startswith(f"error: {cell}: {key}: "), err
+    err = assert_bad_input(run("simulate", str(cell), "--out", str(tmp_path / "o")), "right_hnd")
+    assert err.startswith(f"error: {cell}: {key}: "), err
+    assert not (tmp_path / "o").exists()

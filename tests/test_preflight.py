@@ -8,6 +8,7 @@ import pytest
 from test_cell import BUNDLED, bundled, write_cell
 
 from isocert.errors import CellError
+from isocert.human.motion import control_times
 from isocert.jobs.preflight import MAX_STEPS_PER_RUN, estimated_log_bytes, preflight
 from isocert.jobs.simulate import simulate_cell
 from isocert.model.build import load_cell
@@ -22,7 +23,8 @@ def test_preflight_of_the_bundled_cell() -> None:
     assert [g for _, g in checked.runs] == [None, None, None, 1.0, 15.0]
     expected = 2.0 * reference.duration_s * checked.pfl_time_scale + 2.0
     assert checked.horizon_s == pytest.approx(expected, rel=1e-12)
-    assert checked.steps_per_run == int(-(-checked.horizon_s // 0.002)) + 1
+    # what the runs take at most: the motion's control grid, round(horizon / dt) steps
+    assert checked.steps_per_run == len(control_times(checked.horizon_s, 0.002))
     assert checked.motion.startswith("periodic")
     assert checked.log_bytes == estimated_log_bytes(cell, checked.steps_per_run, 5)
 
@@ -30,7 +32,7 @@ def test_preflight_of_the_bundled_cell() -> None:
 def test_preflight_duration_and_gammas_override_the_cell() -> None:
     checked = preflight(load_cell(BUNDLED), gammas=[2.0], duration_s=1.0)
     assert checked.horizon_s == 1.0
-    assert checked.steps_per_run == 501
+    assert checked.steps_per_run == 500  # t = 0, 2 ms, ..., 998 ms
     assert checked.runs[-1] == ("zcbf", 2.0)
 
 
@@ -46,7 +48,7 @@ def test_budget_boundary(tmp_path: Path) -> None:
     data = bundled()
     data["sim"]["duration"] = MAX_STEPS_PER_RUN * 0.002  # exactly the budget
     data["sim"]["methods"] = ["nominal"]
-    assert preflight(load_cell(write_cell(tmp_path, data))).steps_per_run == MAX_STEPS_PER_RUN + 1
+    assert preflight(load_cell(write_cell(tmp_path, data))).steps_per_run == MAX_STEPS_PER_RUN
     data["sim"]["duration"] = MAX_STEPS_PER_RUN * 0.002 * 1.001
     with pytest.raises(CellError) as info:
         preflight(load_cell(write_cell(tmp_path, data)))

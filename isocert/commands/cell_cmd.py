@@ -44,7 +44,7 @@ def validate(cell: CellArg) -> None:
             f" {cell} — robot {loaded.urdf_path.name} with {loaded.robot.n} joints, "
             f"{len(loaded.control_points)} control point(s), {len(loaded.regions)} region(s), "
             f"{len(loaded.pair_names)} pair(s); {len(checked.runs)} run(s) of "
-            f"{checked.horizon_s:g} s ({checked.steps_per_run} steps each)"
+            f"{checked.horizon_s:g} s (at most {checked.steps_per_run} steps each)"
         )
     )
     console.print(text, highlight=False, soft_wrap=True)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -292,6 +293,15 @@ def read_generic_csv(
 # ----------------------------------------------------------------------------- playback
 
 
+class UnknownSegmentError(ModelError):
+    """A region mapped to a segment the take does not have; ``key`` is the cell key under
+    ``human.motion`` (``segments.<region>``)."""
+
+    def __init__(self, message: str, key: str) -> None:
+        super().__init__(message)
+        self.key = key
+
+
 @dataclass(frozen=True)
 class _Segment:
     """One mapped segment, gap-filled; its flagged take-time intervals (open)."""
@@ -463,9 +473,11 @@ def map_segments(
         raise ModelError("map_segments needs at least one region -> segment pair")
     unknown = sorted({s for s in mapping.values() if s not in take.segments})
     if unknown:
-        raise ModelError(
+        first = next(r for r, s in mapping.items() if s in unknown)
+        raise UnknownSegmentError(
             f"{take.source}: unknown segment(s) {unknown}; "
-            f"available: {', '.join(sorted(take.segments))}"
+            f"available: {', '.join(sorted(take.segments))}",
+            key=f"segments.{re.sub(r'[.]s[0-9]+$', '', first)}",  # a chain's sphere: its region
         )
     if not (np.isfinite(max_gap_s) and max_gap_s >= 0.0):
         raise ModelError(f"max_gap_s must be a non-negative number of seconds, got {max_gap_s!r}")

@@ -74,7 +74,7 @@ def check_steps(cell: Cell, horizon_s: float, duration_s: float | None, runs: in
             f"controller.dt = {dt:g} s is {steps:.3g} steps: shorten the horizon "
             f"(sim.duration, --duration, task.cycles or durations) or raise controller.dt",
         )
-    count = math.ceil(steps) + 1
+    count = max(1, round(steps))  # as the runs sample the motion (human.motion.samples)
     total = estimated_log_bytes(cell, count, runs)
     if total > MAX_LOG_BYTES:
         raise CellError(

@@ -38,6 +38,7 @@ from isocert.human.chains import (
     sphere_id,
 )
 from isocert.human.plausibility import ImplausibleTakeError
+from isocert.human.recorded import UnknownSegmentError
 from isocert.human.synthetic import REACHING_ACCELERATION_MPS2
 from isocert.methods import Method, NotApplicableError, make_method
 from isocert.model.build import Cell
@@ -167,7 +168,7 @@ def motion_source(cell: Cell, seed: int) -> MotionSource:
                 m.box_min, m.box_max, v_max=m.v_max, seed=seed if m.seed is None else m.seed,
                 points=points, a_max=REACHING_ACCELERATION_MPS2 if m.a_max is None else m.a_max,
             )  # fmt: skip
-    except ImplausibleTakeError as exc:
+    except (ImplausibleTakeError, UnknownSegmentError) as exc:
         raise CellError(file, f"human.motion.{exc.key}", str(exc)) from None
     except ModelError as exc:
         raise CellError(file, "human.motion", str(exc)) from None
