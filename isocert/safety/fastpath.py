@@ -34,7 +34,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from isocert.safety import covering as _cov
+from isocert.safety import daqp_native as dn
 from isocert.safety import fastkernels as fk
+from isocert.safety import faststep as fs
 from isocert.safety.bounds import PairBounds
 from isocert.safety.filter import make_result
 from isocert.safety.qp import DaqpBackend, QpProblem
@@ -52,6 +54,8 @@ if TYPE_CHECKING:
     from isocert.safety.filter import FilterResult, SafetyFilter
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
 REASONS = fk.REASONS
 
 
@@ -63,47 +67,72 @@ class FastFilter:
         self.owner = owner
         pr, s = owner.pairs, owner.settings
         self.P, self.n = len(pr.radius), int(owner.qdot_max.shape[0])
-        self.lim = np.ascontiguousarray(
-            np.stack([owner.qdot_max, owner.qddot_max, owner.q_lower, owner.q_upper])
-        )
-        self.ci = np.ascontiguousarray(pr.point_index, dtype=np.int64)
-        self.ri = np.ascontiguousarray(pr.region_index, dtype=np.int64)
-        self.radius = np.array(pr.radius, dtype=np.float64)  # a copy: set_sensing_bound writes it
+        n, P = self.n, self.P
+        # Constant and work arrays live packed in F (float64) and I (int64) at the offsets of
+        # faststep.layout, so that the fused step unboxes two arrays for them; the names
+        # below are views.
+        lay = fs.layout(n, P)
+        self.F = np.zeros(lay.f_size)
+        self.I = np.zeros(lay.i_size, dtype=np.int64)
+        self.I[: fs.HEADER] = lay.header
+        self.lim = self._f("lim", (4, n))
+        self.lim[:] = np.stack([owner.qdot_max, owner.qddot_max, owner.q_lower, owner.q_upper])
+        self.ci = self._i("ci", (P,))
+        self.ci[:] = pr.point_index
+        self.ri = self._i("ri", (P,))
+        self.ri[:] = pr.region_index
+        self.radius = self._f("radius", (P,))  # set_sensing_bound writes it
+        self.radius[:] = pr.radius
         self.true_radius = np.ascontiguousarray(pr.true_radius, dtype=np.float64)
-        self.v_pfl = np.ascontiguousarray(pr.v_pfl, dtype=np.float64)
+        self.v_pfl = self._f("v_pfl", (P,))
+        self.v_pfl[:] = pr.v_pfl
         nan = math.nan
-        self.cfg = np.array(
-            [
-                s.dt,
-                1.0 if s.braking_accel == "velocity_box" else 0.0,
-                0.0 if s.braking == "paper" else 1.0,
-                s.v_star,
-                1.0 if s.kind == "extended" else 0.0,
-                s.v_h_max,
-                nan if s.v_up is None else s.v_up,
-                nan if s.d_max is None else s.d_max,
-                s.lam,
-            ]
-        )
+        self.cfg = self._f("cfg", (9,))
+        self.cfg[:] = [
+            s.dt,
+            1.0 if s.braking_accel == "velocity_box" else 0.0,
+            0.0 if s.braking == "paper" else 1.0,
+            s.v_star,
+            1.0 if s.kind == "extended" else 0.0,
+            s.v_h_max,
+            nan if s.v_up is None else s.v_up,
+            nan if s.d_max is None else s.d_max,
+            s.lam,
+        ]
         release = [CONTACT_RELEASE_S, CONTACT_RELEASE_MIN_M_S, CONTACT_RELEASE_MAX_M_S]
-        self.rcfg = np.array([s.gamma, s.dt, *release, H_SATURATION])
-        self.gcfg = np.concatenate(
+        self.rcfg = self._f("rcfg", (6,))
+        self.rcfg[:] = [s.gamma, s.dt, *release, H_SATURATION]
+        self.gcfg = self._f("gcfg", (4 + P,))
+        self.gcfg[:] = np.concatenate(
             [[s.dt, self.cfg[2], s.v_star, 1.0 if s.discrete_guard else 0.0], self.v_pfl]
         )
         self.m = owner.cache.n
         self.codes = np.zeros(0, dtype=np.int64)
         self.store = np.zeros((0, 4, self.m))
         self.extent = np.zeros((0, 3))
-        n, P = self.n, self.P
-        self.slot = np.zeros(P, dtype=np.int64)
-        self.key = np.zeros((P, 5), dtype=np.int64)
-        self.H = np.zeros((n, n))
-        self.f = np.zeros(n)
-        self.upper = np.zeros(n + P)
-        self.lower = np.zeros(n + P)
-        self.C = np.zeros((P, n))
-        self.phi = np.zeros((P, n))
-        self.row_lower = np.zeros(P)
+        self.slot = self._i("slot", (P,))
+        self.key = self._i("key", (P, 5))
+        self.box = self._f("box", (2, n))
+        self.uJ = self._f("uJ", (P, n))
+        self.H = self._f("H", (n, n))
+        self.f = self._f("f", (n,))
+        self.upper = self._f("upper", (n + P,))
+        self.lower = self._f("lower", (n + P,))
+        self.C = self._f("C", (P, n))
+        self.phi = self._f("phi", (P, n))
+        self.row_lower = self._f("row_lower", (P,))
+        # DAQP's C entry point from the fused step, where this daqp release allows it
+        self.native = dn.load()
+        if self.native is not None:
+            self._i("settings", (dn.SETTINGS_WORDS,))[:] = self.native
+
+    def _f(self, name: str, shape: tuple[int, ...]) -> FloatArray:
+        at = int(self.I[fs.f_offset(name)])
+        return self.F[at : at + math.prod(shape)].reshape(shape)
+
+    def _i(self, name: str, shape: tuple[int, ...]) -> IntArray:
+        at = int(self.I[fs.i_offset(name)])
+        return self.I[at : at + math.prod(shape)].reshape(shape)
 
     # -- store -------------------------------------------------------------------------
 
@@ -215,6 +244,106 @@ class FastFilter:
     ) -> FilterResult | None:
         """``SafetyFilter.step`` compiled; None where the caller must take the reference
         step (a safe set make_safe_set refuses, which then raises there; a covering key
+        beyond the compiled grid). With the warm-started DAQP back end and the native call
+        available, one fused kernel (``faststep.step_kernel``); otherwise three kernels and
+        the back end's own solve (``step_split``): the same numbers."""
+        f = self.owner
+        backend = f.backend  # read every step (a caller may swap it)
+        if self.native is None or type(backend) is not DaqpBackend or not backend._warm:
+            return self.step_split(
+                kin, q, qdot, task_point, xdd_des,
+                human_position, human_velocity, human_acceleration,
+            )  # fmt: skip
+        P, n = self.P, self.n
+        if backend.dual.shape[0] < n + P:
+            backend.reserve(n + P)
+        rec = np.empty((fs.REC_ROWS, P))
+        fl = np.zeros((4, P), dtype=np.bool_)
+        x = np.empty(n)
+        while True:
+            outcome, a, b, _k, worst, outside, clipped = fs.step_kernel(
+                kin.position, kin.velocity, kin.jacobian, kin.drift, q, qdot, xdd_des,
+                human_position, human_velocity, human_acceleration, task_point,
+                f._previous_infeasible, f.settings.enabled, self.F, self.I, self.codes,
+                self.store, self.extent, backend.dual, backend.dual_len, rec, fl, x,
+            )  # fmt: skip
+            if outcome != fs.MISSING:
+                break
+            if not self._resolve_slots(rec[fs.REC_SS : fs.REC_OUT]):
+                return None
+        if outcome == fs.BAD:
+            return None
+        common = StepArrays(
+            rec[0], rec[1], rec[fs.REC_OUT], rec[fs.REC_SS + 1], rec[fs.REC_SS + 2], fl[0],
+            fl[1], outside, clipped,
+        )  # fmt: skip
+        if outcome == fs.NOMINAL:
+            return make_result(x, rec[fs.REC_ZERO], common, infeasible=a != 0, status=fk.STATUS[a])
+        lb, ub = self.box[0], self.box[1]
+        if outcome == fs.BRAKE:
+            f._previous_infeasible = False
+            return f._brake(a, self.uJ, lb, ub, False, fk.REASONS[b], "skipped", common)
+        return self._after_solve(
+            kin, task_point, xdd_des, x, a, b, worst, rec[fs.REC_ZERO], common,
+            (
+                self.box, self.uJ, rec[0 : fs.REC_SS], rec[fs.REC_SS : fs.REC_OUT], fl,
+                rec[fs.REC_OUT : fs.REC_ZERO],
+            ),
+        )  # fmt: skip
+
+    def _after_solve(
+        self,
+        kin: PointKinematics,
+        task_point: int,
+        xdd_des: FloatArray,
+        x: FloatArray,
+        code: int,
+        exit_pair: int,
+        worst: int,
+        zeros: FloatArray,
+        common: StepArrays,
+        arrays: tuple[FloatArray, FloatArray, FloatArray, FloatArray, BoolArray, FloatArray],
+    ) -> FilterResult:
+        """After the hard QP with rows (status ``code``, the guard's ``exit_pair``): the
+        relaxed re-solve of an infeasible one, the guard's brake, or the result. ``arrays``:
+        box, uJ, geo, ss, fl, out of this step."""
+        f, s = self.owner, self.owner.settings
+        box, uJ, geo, ss, fl, out = arrays
+        lb, ub = box[0], box[1]
+        status: str = fk.STATUS[code]
+        infeasible, slack = code != 0, zeros
+        if infeasible:
+            J_task = kin.jacobian[task_point]
+            target = xdd_des - kin.drift[task_point]
+            problem = QpProblem(
+                J_task, target, s.lam, self.phi.copy(), self.row_lower.copy(), lb, ub
+            )
+            relaxed = f._solve(problem, relaxed=True)
+            f._previous_infeasible = True
+            status = f"{status}/relaxed {relaxed.status}"
+            if relaxed.status != "optimal":
+                return f._brake(worst, uJ, lb, ub, True, "relaxed QP failed", status, common)
+            x, slack = np.array(relaxed.x, dtype=np.float64), relaxed.slack
+            _, exit_pair = fk.finish_kernel(x, fk.OPTIMAL, box, geo, uJ, ss, fl, out, self.gcfg)
+        if exit_pair >= 0:
+            return f._brake(
+                exit_pair, uJ, lb, ub, infeasible, "predicted to leave S", status, common
+            )
+        return make_result(x, slack, common, infeasible=infeasible, status=status)
+
+    def step_split(
+        self,
+        kin: PointKinematics,
+        q: FloatArray,
+        qdot: FloatArray,
+        task_point: int,
+        xdd_des: FloatArray,
+        human_position: FloatArray,
+        human_velocity: FloatArray,
+        human_acceleration: FloatArray,
+    ) -> FilterResult | None:
+        """``SafetyFilter.step`` compiled; None where the caller must take the reference
+        step (a safe set make_safe_set refuses, which then raises there; a covering key
         beyond the compiled grid)."""
         f, P, n = self.owner, self.P, self.n
         s = f.settings
@@ -263,21 +392,7 @@ class FastFilter:
             return f._brake(brake, uJ, lb, ub, False, fk.REASONS[reason], "skipped", common)
         x, flag = self._solve(k) if fast_qp else self._solve_generic(J_task, target, box, True)
         code, exit_pair = fk.finish_kernel(x, flag, box, geo, uJ, ss, fl, out, self.gcfg)
-        status: str = fk.STATUS[code]
-        infeasible, slack = code != 0, zeros
-        if infeasible:
-            problem = QpProblem(
-                J_task, target, s.lam, self.phi.copy(), self.row_lower.copy(), lb, ub
-            )
-            relaxed = f._solve(problem, relaxed=True)
-            f._previous_infeasible = True
-            status = f"{status}/relaxed {relaxed.status}"
-            if relaxed.status != "optimal":
-                return f._brake(worst, uJ, lb, ub, True, "relaxed QP failed", status, common)
-            x, slack = np.array(relaxed.x, dtype=np.float64), relaxed.slack
-            _, exit_pair = fk.finish_kernel(x, fk.OPTIMAL, box, geo, uJ, ss, fl, out, self.gcfg)
-        if exit_pair >= 0:
-            return f._brake(
-                exit_pair, uJ, lb, ub, infeasible, "predicted to leave S", status, common
-            )
-        return make_result(x, slack, common, infeasible=infeasible, status=status)
+        return self._after_solve(
+            kin, task_point, xdd_des, x, code, exit_pair, worst, zeros, common,
+            (box, uJ, geo, ss, fl, out),
+        )  # fmt: skip

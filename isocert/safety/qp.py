@@ -102,7 +102,10 @@ class DaqpBackend:
 
         self._solve = daqp.solve
         self._warm = warm_start
-        self._dual: FloatArray | None = None
+        # The warm start, shared with the compiled step (``daqp_native.native_solve``): the
+        # last solve's multipliers dual[:dual_len[0]], or none when dual_len[0] == -1.
+        self.dual = np.zeros(16)
+        self.dual_len = np.full(1, -1, dtype=np.int64)
         self._regulariser: tuple[int, float, FloatArray] | None = None
         self._sense: dict[int, NDArray[np.int32]] = {}
 
@@ -164,14 +167,26 @@ class DaqpBackend:
         if sense is None:  # DAQP may write the active set into it: one per size, reused
             sense = self._sense[n + k] = np.zeros(n + k, dtype=np.int32)
         sense[:] = 0
-        dual = self._dual if self._warm else None
-        if dual is not None and len(dual) != n + k:
-            dual = None
+        L = n + k
+        dual = self.dual[:L] if self._warm and self.dual_len[0] == L else None
         if not C.flags.c_contiguous:
             C = np.ascontiguousarray(C)
         x, _, exitflag, info = self._solve(H, f, C, upper, lower, sense, dual_start=dual)
-        self._dual = info["lam"] if self._warm else None
+        if self._warm and exitflag >= 1:  # no warm start from a failed solve's multipliers
+            self.reserve(L)
+            self.dual[:L] = info["lam"]
+            self.dual_len[0] = L
+        else:
+            self.dual_len[0] = -1
         return np.asarray(x, dtype=float), int(exitflag), int(info["iterations"])
+
+    def reserve(self, size: int) -> None:
+        """Room for the multipliers of a problem with ``size`` bounds and rows (the compiled
+        step writes them in place)."""
+        if self.dual.shape[0] < size:
+            grown = np.zeros(max(size, 2 * self.dual.shape[0]))
+            grown[: self.dual.shape[0]] = self.dual
+            self.dual = grown
 
     def _solve_relaxed(self, p: QpProblem, H: FloatArray, f: FloatArray) -> QpSolution:
         n, m = p.A.shape[1], p.C.shape[0]
@@ -189,7 +204,7 @@ class DaqpBackend:
         # Simple bounds: x in box, s >= 0; then the rows C x + s >= lower.
         x, _, exitflag, info = self._solve(Hs, fs, C, upper, lower, sense)
         x = np.asarray(x, dtype=float)
-        self._dual = None
+        self.dual_len[0] = -1
         ok = exitflag >= 1 and np.all(np.isfinite(x))
         return QpSolution(
             x[:n] if ok else np.zeros(n),
