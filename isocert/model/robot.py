@@ -38,6 +38,12 @@ __all__ = ["PYBULLET_DATA_PREFIX", "PointKinematics", "RobotModel", "resolve_urd
 FloatArray = NDArray[np.float64]
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# Pinocchio's functions of the per-step kinematics, looked up once.
+_forward = pin.forwardKinematics
+_joint_jacobians = pin.computeJointJacobians
+_placement = pin.updateFramePlacement
+_frame_jacobian = pin.getFrameJacobian
+_classical_acceleration = pin.getFrameClassicalAcceleration
 # effective_mass refuses directions whose inverse effective mass is below this
 # fraction of the largest one: the frame cannot move along them (singular).
 SINGULAR_DIRECTION_RATIO = 1e-9
@@ -298,17 +304,19 @@ class RobotModel:
         k = len(ids)
         # One pass: placements, velocities and (qddot = 0) accelerations of all joints,
         # then the world Jacobians of all joints; per frame only cheap lookups remain.
-        pin.forwardKinematics(model, data, q_pin, v_pin, self._zero)
-        pin.computeJointJacobians(model, data)
+        _forward(model, data, q_pin, v_pin, self._zero)
+        _joint_jacobians(model, data)
+        n = self._n
         position = np.empty((k, 3))
         drift = np.empty((k, 3))
-        jacobian = np.empty((k, 3, self._n))
-        # Pinocchio hands a one-joint Jacobian back as a (6,) vector.
-        jac_shape = (6, self._n)
+        jacobian = np.empty((k, 3, n))
+        world = _WORLD
         for i, fid in enumerate(ids):
-            position[i] = pin.updateFramePlacement(model, data, fid).translation
-            jacobian[i] = pin.getFrameJacobian(model, data, fid, _WORLD).reshape(jac_shape)[:3]
-            drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).linear
+            position[i] = _placement(model, data, fid).translation
+            J6 = _frame_jacobian(model, data, fid, world)
+            # Pinocchio hands a one-joint Jacobian back as a (6,) vector.
+            jacobian[i] = J6[:3] if n > 1 else J6.reshape(6, 1)[:3]
+            drift[i] = _classical_acceleration(model, data, fid, world).linear
         velocity = jacobian.dot(v_pin)
         out = object.__new__(PointKinematics)  # frozen: built without per-field __setattr__
         out.__dict__.update(

@@ -24,7 +24,6 @@ random states); the cost grows with the pairs near the person.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -134,9 +133,9 @@ def braking_bound_at(p: SafeSetParams, d: float) -> float:
     return max(p.v_pfl, min(p.v_cap, c))
 
 
-@dataclass(frozen=True)
-class StepArrays:
-    """What every ``FilterResult`` of a step with pairs shares (per pair (P,))."""
+class StepArrays(NamedTuple):
+    """What every ``FilterResult`` of a step with pairs shares (per pair (P,)). A NamedTuple:
+    built every step (0.4 us against a frozen dataclass's 2-3 us)."""
 
     d: FloatArray
     v_rel: FloatArray
