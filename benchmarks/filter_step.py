@@ -3,7 +3,10 @@
 Three implementations of the same step, timed on the same recorded states, one pass each
 (this machine is shared and noisy: read the ratios):
 
-- ``fast``: the compiled hot path (``isocert.safety.fastpath``, numba) with DAQP, the default;
+- ``fast``: the compiled hot path (``isocert.safety.fastpath``, numba) with DAQP, the default:
+  one fused kernel that calls DAQP's C entry point (``isocert.safety.faststep``);
+- ``split``: the same compiled path as three kernels with ``daqp.solve`` between them (what
+  ``fast`` was before the fused step, and what it does with another QP back end);
 - ``numpy``: the NumPy reference (``hot_path="numpy"``) with DAQP, the previous default;
 - ``cvxpy``: the NumPy reference with cvxpy + Clarabel, the obvious alternative.
 
@@ -44,7 +47,7 @@ from isocert.sim.scenario import task_frame_index
 
 REPO = Path(__file__).resolve().parents[1]
 UR5_POINTS = ["tool0", "wrist_3_link", "wrist_2_link", "wrist_1_link", "forearm_link"]
-IMPLEMENTATIONS = (("fast", "daqp"), ("numpy", "daqp"), ("numpy", "cvxpy"))
+IMPLEMENTATIONS = (("fast", "daqp"), ("split", "daqp"), ("numpy", "daqp"), ("numpy", "cvxpy"))
 
 _STARTUP = """
 import time, numpy as np
@@ -114,10 +117,19 @@ def _filter(cell: Any, points: int, regions: int, path: str, solver: str, cache:
         true_radius=np.full(P, 0.1),
     )
     r = cell.robot
-    return SafetyFilter(
+    hot_path = "fast" if path == "split" else path
+    f = SafetyFilter(
         pairs, cell.qdot_max, cell.qddot_max, r.q_lower, r.q_upper, make_backend(solver),
-        FilterSettings(gamma=15.0, hot_path=path), cache,  # type: ignore[arg-type]
+        FilterSettings(gamma=15.0, hot_path=hot_path), cache,  # type: ignore[arg-type]
     )  # fmt: skip
+    return _split(f) if path == "split" else f
+
+
+def _split(f: Any) -> Any:
+    """The filter's compiled step as three kernels and ``daqp.solve`` (no fused kernel)."""
+    assert f._fast is not None
+    f._fast.native = None
+    return f
 
 
 def _whole_body_states(cell: Any, steps: int, seed: int) -> list[tuple[np.ndarray, ...]]:
@@ -139,11 +151,12 @@ def _cell_filter(cell: Any, path: str, solver: str, cache: Any) -> Any:
     """The cell's own filter (make_filter: its pairs and settings), on the given hot path."""
     from isocert.sim.scenario import make_filter
 
-    os.environ["ISOCERT_HOT_PATH"] = path
+    os.environ["ISOCERT_HOT_PATH"] = "fast" if path == "split" else path
     try:
-        return make_filter(cell, 15.0, enabled=True, solver=solver, cache=cache)
+        f = make_filter(cell, 15.0, enabled=True, solver=solver, cache=cache)
     finally:
         os.environ.pop("ISOCERT_HOT_PATH")
+    return _split(f) if path == "split" else f
 
 
 def _time_case(
@@ -173,6 +186,7 @@ def _time_case(
     # lets cvxpy's allocations evict the caches the next fast step runs in).
     samples: dict[str, list[float]] = {name: [] for name in filters}
     active: list[int] = []
+    qddot: dict[str, list[bytes]] = {"fast_daqp": [], "split_daqp": []}
     for name, f in filters.items():
         todo = states[:cvxpy_steps] if name == "numpy_cvxpy" else states
         for q, qdot, human in todo:
@@ -181,9 +195,12 @@ def _time_case(
             samples[name].append(time.perf_counter() - t0)
             if name == "fast_daqp":
                 active.append(int(result.active.sum()))
+            if name in qddot:
+                qddot[name].append(result.qddot.tobytes())
     us = {name: np.array(s) * 1e6 for name, s in samples.items()}
     n_same = min(len(v) for v in us.values())
     fast_same = float(np.median(us["fast_daqp"][:n_same]))
+    split_same = float(np.median(us["split_daqp"][:n_same]))
     numpy_same = float(np.median(us["numpy_daqp"][:n_same]))
     cvxpy_same = float(np.median(us["numpy_cvxpy"][:n_same]))
     return {
@@ -193,6 +210,7 @@ def _time_case(
         "active_pairs_mean": round(float(np.mean(active)), 2),
         "fast_median_us": round(float(np.median(us["fast_daqp"])), 1),
         "fast_p99_us": round(float(np.percentile(us["fast_daqp"], 99)), 1),
+        "split_median_us": round(float(np.median(us["split_daqp"])), 1),
         "numpy_median_us": round(float(np.median(us["numpy_daqp"])), 1),
         "numpy_p99_us": round(float(np.percentile(us["numpy_daqp"], 99)), 1),
         "cvxpy_median_us": round(cvxpy_same, 1),
@@ -200,6 +218,9 @@ def _time_case(
         "fast_median_us_same_steps": round(fast_same, 1),
         "cvxpy_over_fast": round(cvxpy_same / fast_same, 1),
         "numpy_over_fast": round(numpy_same / fast_same, 2),
+        "split_over_fast": round(split_same / fast_same, 3),
+        # the fused step and the three-kernel one, bit for bit (same filter state sequence)
+        "fast_equals_split": qddot["fast_daqp"] == qddot["split_daqp"],
     }
 
 
@@ -209,10 +230,15 @@ def _medians(runs: list[dict[str, dict[str, Any]]]) -> dict[str, dict[str, Any]]
     out: dict[str, dict[str, Any]] = {}
     for case in runs[0]:
         rows = [r[case] for r in runs]
-        merged = {k: round(float(np.median([row[k] for row in rows])), 2) for k in rows[0]}
+        merged: dict[str, Any] = {
+            k: round(float(np.median([row[k] for row in rows])), 2)
+            for k in rows[0]
+            if not isinstance(rows[0][k], bool)
+        }
+        merged["fast_equals_split"] = all(row["fast_equals_split"] for row in rows)
         for k in ("pairs", "steps", "cvxpy_steps", "steps_with_an_active_pair"):
             merged[k] = int(rows[0][k])
-        for k in ("fast_median_us", "cvxpy_over_fast"):
+        for k in ("fast_median_us", "cvxpy_over_fast", "split_over_fast"):
             values = [row[k] for row in rows]
             merged[f"{k}_runs"] = values
             merged[f"{k}_spread"] = round(max(values) - min(values), 2)

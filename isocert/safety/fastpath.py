@@ -38,7 +38,7 @@ from isocert.safety import daqp_native as dn
 from isocert.safety import fastkernels as fk
 from isocert.safety import faststep as fs
 from isocert.safety.bounds import PairBounds
-from isocert.safety.filter import make_result
+from isocert.safety.filter import make_result, result_of
 from isocert.safety.qp import DaqpBackend, QpProblem
 from isocert.safety.stages import StepArrays
 from isocert.safety.zcbf import (
@@ -271,14 +271,17 @@ class FastFilter:
                 break
             if not self._resolve_slots(rec[fs.REC_SS : fs.REC_OUT]):
                 return None
+        if outcome == fs.NOMINAL:  # no pair within d_max: h = 0, inside all False
+            return result_of(
+                x, rec[fs.REC_ZERO], rec[0], rec[1], rec[fs.REC_OUT], rec[fs.REC_SS + 1],
+                rec[fs.REC_SS + 2], fl[0], fl[1], False, clipped, -1, "", a != 0, fk.STATUS[a],
+            )  # fmt: skip
         if outcome == fs.BAD:
             return None
         common = StepArrays(
             rec[0], rec[1], rec[fs.REC_OUT], rec[fs.REC_SS + 1], rec[fs.REC_SS + 2], fl[0],
             fl[1], outside, clipped,
         )  # fmt: skip
-        if outcome == fs.NOMINAL:
-            return make_result(x, rec[fs.REC_ZERO], common, infeasible=a != 0, status=fk.STATUS[a])
         lb, ub = self.box[0], self.box[1]
         if outcome == fs.BRAKE:
             f._previous_infeasible = False

@@ -479,16 +479,38 @@ def make_result(
     infeasible: bool,
     status: str,
 ) -> FilterResult:
-    """The one place a ``FilterResult`` is built (both hot paths): ``fallback`` is
-    ``fallback_pair >= 0``. Built without the frozen dataclass's per-field
+    """The one place a ``FilterResult`` is built (both hot paths; ``result_of`` is its
+    positional form): ``fallback`` is ``fallback_pair >= 0``."""
+    return result_of(
+        qddot, slack, *common, fallback_pair, fallback_reason, infeasible, status
+    )  # fmt: skip
+
+
+def result_of(
+    qddot: FloatArray,
+    slack: FloatArray,
+    d: FloatArray,
+    v_rel: FloatArray,
+    h: FloatArray,
+    v_max: FloatArray,
+    a_max: FloatArray,
+    active: NDArray[np.bool_],
+    inside: NDArray[np.bool_],
+    outside_covering: bool,
+    a_max_clipped: bool,
+    fallback_pair: int,
+    fallback_reason: str,
+    infeasible: bool,
+    status: str,
+) -> FilterResult:
+    """``make_result`` with the ``StepArrays`` fields spelled out (the compiled step's
+    common case builds no StepArrays). Built without the frozen dataclass's per-field
     ``object.__setattr__`` (2-3 us a step): same class, same fields, still frozen."""
     r = object.__new__(FilterResult)
     r.__dict__.update(
-        qddot=qddot, d=common.d, v_rel=common.v_rel, h=common.h, v_max=common.v_max,
-        a_max=common.a_max, active=common.active, inside=common.inside, slack=slack,
-        fallback=fallback_pair >= 0, fallback_pair=fallback_pair,
+        qddot=qddot, d=d, v_rel=v_rel, h=h, v_max=v_max, a_max=a_max, active=active,
+        inside=inside, slack=slack, fallback=fallback_pair >= 0, fallback_pair=fallback_pair,
         fallback_reason=fallback_reason, infeasible=infeasible,
-        outside_covering=common.outside_covering, a_max_clipped=common.a_max_clipped,
-        status=status,
+        outside_covering=outside_covering, a_max_clipped=a_max_clipped, status=status,
     )  # fmt: skip
     return r
