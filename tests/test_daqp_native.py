@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 from collections import Counter
+from importlib import metadata
 from pathlib import Path
 
 import daqp
@@ -26,7 +27,15 @@ CELLS = Path(__file__).resolve().parents[1] / "cells"
 UR5_POINTS = ["tool0", "wrist_3_link", "wrist_2_link", "wrist_1_link", "forearm_link"]
 Q0 = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
 
-pytestmark = pytest.mark.skipif(dn.load() is None, reason="native DAQP call not enabled here")
+# Where the structs are known (this release of daqp, 64 bits) the native call must be on: a
+# failed self-test there is a failure here, not a skip.
+pytestmark = pytest.mark.skipif(
+    metadata.version("daqp") not in dn.ABI_VERSIONS, reason="another daqp release"
+)
+
+
+def test_the_native_call_is_enabled_here() -> None:
+    assert dn.load() is not None
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +92,12 @@ def test_native_solve_is_daqp_solve_bit_for_bit() -> None:
 
 
 def test_other_daqp_releases_and_the_switch_use_daqp_solve(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The structs are DAQP 0.11.0's: another release is not called natively, nor with
-    ISOCERT_DAQP_NATIVE=0 (a fresh process: the choice is made once)."""
+    """The structs are DAQP 0.11.0's: a release whose self-test fails or another release
+    is not called natively, nor with ISOCERT_DAQP_NATIVE=0 (a fresh process: the choice is
+    made once)."""
+    assert dn._enable() is not None
+    monkeypatch.setattr(dn, "_self_test", lambda settings: False)  # answers not daqp.solve's
+    assert dn._enable() is None
     monkeypatch.setattr(dn.metadata, "version", lambda name: "0.7.2")
     assert dn._enable() is None
     code = "from isocert.safety import daqp_native as dn; print(dn.load() is None)"

@@ -1,19 +1,28 @@
-"""The compiled hot path of the safety filter: one control step in three numba kernels.
+"""The compiled hot path of the safety filter: one control step in one numba call.
 
-The kernels are in ``isocert.safety.fastkernels``; this module holds their state and calls them.
+The kernels are in ``isocert.safety.fastkernels`` (and the fused step in
+``isocert.safety.faststep``); this module holds their state and calls them.
 
 ``isocert.safety.filter.SafetyFilter`` (hot path "numpy") is the reference; this module computes the
 same step (docs/method.md section 6, paper eqs. 7-13, 20-30) with the fewest Python calls:
 
-1. ``_pairs_kernel``: the boxes, pair geometry (eqs. 7-9), the bounds v_max, a_max along u_s
+1. ``pairs_kernel``: the boxes, pair geometry (eqs. 7-9), the bounds v_max, a_max along u_s
    (12, 13), each pair's safe set (``safeset.make_safe_set``, inlined) and the cache key of
    its normalised covering (``covering._key_scales``, inlined, same grid tables), looked up
    in this filter's store of normalised coverings (a sorted array of key codes);
-2. ``_rows_kernel``: the covering scaled to SI, the barrier h and its weights, the ZCBF rows
+2. ``rows_kernel``: the covering scaled to SI, the barrier h and its weights, the ZCBF rows
    (28, 29), v_up / contact / hazard logic, the fallback pair, and the QP matrices in DAQP's
    form (H, f, active rows, bounds);
-3. DAQP (the same solver and warm start as ``qp.DaqpBackend``), then ``_guard_kernel``: the
+3. DAQP (the same solver and warm start as ``qp.DaqpBackend``), then ``finish_kernel``: the
    box clip and the one-step guard.
+
+With the warm-started DAQP back end (the default) the three run in one call,
+``faststep.step_kernel``, which calls DAQP's C entry point itself (``daqp_native``: the
+numbers of ``daqp.solve`` bit for bit); the constant and work arrays are packed in two arrays
+(``F``, ``I``) so that the call unboxes few. Where that call is not available (another
+back end, a daqp release whose structs are not known, ``ISOCERT_DAQP_NATIVE=0``) the three
+kernels run as separate calls with the back end's own solve (``step_split``): the same
+numbers in either case (tests/test_daqp_native.py).
 
 Rare branches (a covering not yet in the store, a relaxed re-solve, a safe set that
 ``make_safe_set`` would refuse, a non-DAQP back end) call the reference code, so they behave

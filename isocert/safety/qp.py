@@ -93,7 +93,9 @@ class QpBackend(Protocol):
 
 class DaqpBackend:
     """DAQP back end. ``warm_start`` passes the previous step's multipliers as the initial
-    active set (benchmarks/filter_step.py measures whether it pays on these tiny problems)."""
+    active set (benchmarks/filter_step.py measures whether it pays on these tiny problems);
+    none after a solve that failed (exit flag < 1) or a relaxed one. The multipliers live in
+    ``dual[:dual_len[0]]``, which the compiled step (``faststep``) reads and writes too."""
 
     name = "daqp"
 

@@ -14,6 +14,8 @@ solve      the QP (30), relaxed on infeasibility                       DAQP
 guard      the box clip and the one-step look-ahead out of S           ``finish_kernel``
 =========  ==========================================================  ==================
 
+With DAQP, the compiled kernels and the solve run in one call (``faststep.step_kernel``).
+
 Broad phase of the rows stage: a pair whose state (d, v) lies beyond the extent of its
 covering (d past every D_i + a_i, or v outside every [V_i - b_i, V_i + b_i]) is inside no
 ellipse, so its h and the weights are 0 whatever the ellipses: the m ellipses are not
