@@ -14,6 +14,8 @@ solve      the QP (30), relaxed on infeasibility                       DAQP
 guard      the box clip and the one-step look-ahead out of S           ``finish_kernel``
 =========  ==========================================================  ==================
 
+With DAQP, the compiled kernels and the solve run in one call (``faststep.step_kernel``).
+
 Broad phase of the rows stage: a pair whose state (d, v) lies beyond the extent of its
 covering (d past every D_i + a_i, or v outside every [V_i - b_i, V_i + b_i]) is inside no
 ellipse, so its h and the weights are 0 whatever the ellipses: the m ellipses are not
@@ -24,7 +26,6 @@ random states); the cost grows with the pairs near the person.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -134,9 +135,9 @@ def braking_bound_at(p: SafeSetParams, d: float) -> float:
     return max(p.v_pfl, min(p.v_cap, c))
 
 
-@dataclass(frozen=True)
-class StepArrays:
-    """What every ``FilterResult`` of a step with pairs shares (per pair (P,))."""
+class StepArrays(NamedTuple):
+    """What every ``FilterResult`` of a step with pairs shares (per pair (P,)). A NamedTuple:
+    built every step (0.4 us against a frozen dataclass's 2-3 us)."""
 
     d: FloatArray
     v_rel: FloatArray
