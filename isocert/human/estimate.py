@@ -73,6 +73,10 @@ from numpy.typing import NDArray
 from isocert.errors import ModelError
 from isocert.human.estimate_bound import BOUND_Z as BOUND_Z
 from isocert.human.estimate_bound import lyapunov_weight, window_frames
+from isocert.human.estimate_loop import FrameLoop, coast, point_norm
+from isocert.human.estimate_loop import frame_loop as frame_loop_reference
+from isocert.human.estimate_loop import process_noise as process_noise
+from isocert.human.estimate_loop import transition as transition
 from isocert.human.motion import BoolArray, FloatArray, HumanEstimate, HumanSamples, frozen
 
 IntArray = NDArray[np.int64]
@@ -184,23 +188,6 @@ def track(
     )
 
 
-def transition(tau: float) -> FloatArray:
-    """F(tau), (3, 3), of the constant-acceleration model."""
-    return np.array([[1.0, tau, 0.5 * tau * tau], [0.0, 1.0, tau], [0.0, 0.0, 1.0]])
-
-
-def process_noise(tau: float, jerk_std: float) -> FloatArray:
-    """Q(tau), (3, 3), of continuous white jerk with density jerk_std^2 over tau seconds."""
-    t2, t3 = tau * tau, tau**3
-    return jerk_std**2 * np.array(
-        [
-            [t3 * t2 / 20.0, t2 * t2 / 8.0, t3 / 6.0],
-            [t2 * t2 / 8.0, t3 / 3.0, t2 / 2.0],
-            [t3 / 6.0, t2 / 2.0, tau],
-        ]
-    )
-
-
 def steady_state_covariance(period_s: float, jerk_std: float, noise_std_m: float) -> FloatArray:
     """Prior covariance (3, 3) just before an update, once the filter has settled."""
     F, Q = transition(period_s), process_noise(period_s, jerk_std)
@@ -217,29 +204,6 @@ def steady_state_covariance(period_s: float, jerk_std: float, noise_std_m: float
         f"the Kalman covariance did not settle for a {period_s:g} s frame period, jerk std "
         f"{jerk_std:g}, noise {noise_std_m:g} m; check that these are in SI units"
     )
-
-
-def _coast(
-    state: FloatArray,
-    since: FloatArray,
-    tau: FloatArray,
-    max_coast_s: float,
-    *,
-    with_acceleration: bool = True,
-) -> tuple[FloatArray, BoolArray]:
-    """Predict ``state`` (..., 3) by ``tau`` (...), but never beyond ``max_coast_s`` after
-    the last valid update (``since`` s ago): past that the position is held, at rest.
-    ``with_acceleration`` False: constant velocity (the estimated acceleration is kept in
-    the state but not integrated)."""
-    tc = np.clip(max_coast_s - since, 0.0, tau)
-    w = 1.0 if with_acceleration else 0.0
-    p = state[..., 0] + state[..., 1] * tc + 0.5 * w * state[..., 2] * tc * tc
-    v = state[..., 1] + w * state[..., 2] * tc
-    a = state[..., 2].copy()
-    lost = since + tau > max_coast_s
-    v[lost] = 0.0
-    a[lost] = 0.0
-    return np.stack([p, v, a], axis=-1), lost
 
 
 def kalman_filter(
@@ -310,39 +274,11 @@ def kalman_filter(
         start_cov = np.zeros((P, 3, 3))
     # event 0 is the prior at step 0; event m + 1 the posterior after frame m
     event_step = np.concatenate([[0], camera.step])
-    states = np.empty((M + 1, C, 3))
-    unseen = np.zeros((M + 1, C))  # s since the last valid update, at each event
-    gains = np.zeros((M, P, 3))  # per point: its 3 axes share the gains and the bound
-    fresh = np.zeros((M, P), bool)  # seen again after the coasting limit held it
-    held = np.zeros((M, P))  # then: |held estimate - last valid posterior|, m
-    last_pos = x[:, 0].copy()  # last valid posterior position, per column
-    states[0] = x
-    broken = np.zeros(C, bool)  # held at rest by the coasting limit: the bound restarts
-    models: dict[int, tuple[FloatArray, FloatArray]] = {}
-    for e in range(1, M + 1):
-        n = int(event_step[e] - event_step[e - 1])
-        if n not in models:
-            models[n] = (transition(n * dt), process_noise(n * dt, jerk_std))
-        F, Q = models[n]
-        x, lost_now = _coast(x, unseen[e - 1], np.full(C, n * dt), max_coast_s)
-        broken |= lost_now
-        cov = F @ cov @ F.T + Q
-        s = np.maximum(cov[:, 0, 0] + r, 1e-18)  # > 0 as Q[0, 0] > 0; guards r = 0
-        gain = np.where(
-            use[e - 1][:, None], cov[:, :, 0] / s[:, None], 0.0
-        )  # skipped: predict only
-        again = broken & use[e - 1]
-        if np.any(again):
-            held[e - 1] = _point_norm(x[:, 0] - last_pos, P)[::3]
-            fresh[e - 1] = again[::3]
-            broken &= ~again
-        gains[e - 1] = gain[::3]
-        x = x + gain * (z[e - 1] - x[:, 0])[:, None]
-        cov = cov - gain[:, :, None] * cov[:, None, 0, :]
-        cov = 0.5 * (cov + cov.transpose(0, 2, 1))
-        states[e] = x
-        unseen[e] = np.where(use[e - 1], 0.0, unseen[e - 1] + n * dt)
-        last_pos = np.where(use[e - 1], x[:, 0], last_pos)
+    loop = frame_loop_for_path()(
+        x, cov, z, use, np.diff(event_step).astype(np.int64),
+        dt=dt, jerk_std=jerk_std, noise_var=r, max_coast_s=max_coast_s,
+    )  # fmt: skip
+    states, unseen, gains = loop.states, loop.unseen, loop.gains
     k = np.arange(T)
     arrived = np.searchsorted(camera.step + camera.latency_steps, k, side="right")  # event index
     origin = event_step[arrived] + (0 if latency_compensation else camera.latency_steps)
@@ -361,8 +297,8 @@ def kalman_filter(
         interval_steps=np.diff(event_step).astype(np.int64),
         gain=gains,
         update=camera.valid,
-        fresh=fresh,
-        held=held,
+        fresh=loop.fresh,
+        held=loop.held,
         event_time=event_step * dt,
         cov0=start_cov,
         gen0=start_gen,
@@ -378,11 +314,11 @@ def kalman_filter(
     ref_time = (event_step * dt)[ref]  # (M + 1, C)
     ref_bound = np.repeat(at_frame, 3, axis=1)[ref, cols]
     tau = tau_k[:, None] * np.ones((1, C))
-    out, lost = _coast(states[arrived], unseen[arrived], tau, max_coast_s, with_acceleration=False)
+    out, lost = coast(states[arrived], unseen[arrived], tau, max_coast_s, with_acceleration=False)
     gone = (
         ref_bound[arrived]
         + max_speed * ((k * dt)[:, None] - ref_time[arrived])
-        + _point_norm(out[:, :, 0] - ref_pos[arrived], P)
+        + point_norm(out[:, :, 0] - ref_pos[arrived], P)
     )
     bound = np.where(lost, gone, np.repeat(tracked, 3, axis=1)).reshape(T, P, 3).max(axis=2)
     bound[bound < ROUNDING_M] = 0.0  # an exact frame (no noise, no age): zero, not rounding
@@ -420,11 +356,18 @@ def bound_series_for_hot_path() -> Callable[..., tuple[FloatArray, FloatArray]]:
     return compiled
 
 
-def _point_norm(values: FloatArray, points: int) -> FloatArray:
-    """The 3-D norm of each point of (..., 3 P) per-axis columns, repeated on its 3 columns."""
-    shaped = values.reshape(*values.shape[:-1], points, 3)
-    norm = np.linalg.norm(shaped, axis=-1)
-    return np.repeat(norm, 3, axis=-1)
+ESTIMATE_PATH_ENV = "ISOCERT_ESTIMATE_PATH"
+
+
+def frame_loop_for_path() -> Callable[..., FrameLoop]:
+    """The filter's frame loop: ``estimate_fast.frame_loop`` (the gains once per valid/gap
+    pattern, the state update compiled; bit for bit the reference's arrays), or the NumPy
+    reference ``estimate_loop.frame_loop`` when ``ESTIMATE_PATH_ENV`` is "numpy"."""
+    if os.environ.get(ESTIMATE_PATH_ENV, "fast") == "numpy":
+        return frame_loop_reference
+    from isocert.human.estimate_fast import frame_loop
+
+    return frame_loop
 
 
 def estimate(
