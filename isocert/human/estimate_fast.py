@@ -29,6 +29,8 @@ Shapes: M frames, P points, C = 3 P columns, G distinct patterns.
 
 from __future__ import annotations
 
+from typing import Any, TypeVar
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +39,7 @@ from isocert.human.estimate_loop import FrameLoop, point_norm, process_noise, tr
 from isocert.human.motion import BoolArray, FloatArray
 
 IntArray = NDArray[np.int64]
+_S = TypeVar("_S", bound=np.generic)
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -159,6 +162,14 @@ def _states(
                 unseen[e, c] = unseen[e - 1, c] + n * dt
 
 
+def _own(values: NDArray[Any], dtype: type[_S]) -> NDArray[_S]:
+    """A C-contiguous, writable array of ``dtype`` (copied only if needed): one compiled
+    signature whatever the caller passes (a read-only view of a frozen CameraTrack would
+    otherwise be typed apart, and compiled again)."""
+    out: NDArray[_S] = np.require(values, dtype=dtype, requirements=["C", "W"])
+    return out
+
+
 def frame_loop(
     x0: FloatArray,
     cov0: FloatArray,
@@ -174,9 +185,8 @@ def frame_loop(
     """``isocert.human.estimate_loop.frame_loop``, same arguments, same arrays bit for bit."""
     M, C = z.shape
     P = C // 3
-    interval = np.ascontiguousarray(interval_steps, dtype=np.int64)
-    use_c = np.ascontiguousarray(use, dtype=np.bool_)
-    cov0_c = np.ascontiguousarray(cov0, dtype=np.float64)
+    interval, use_c = _own(interval_steps, np.int64), _own(use, np.bool_)
+    cov0_c = _own(cov0, np.float64)
     patterns: dict[bytes, int] = {}
     group = np.empty(C, np.int64)
     first_col: list[int] = []
@@ -200,9 +210,8 @@ def frame_loop(
     again_at = np.zeros(M, np.bool_)
     fresh = np.zeros((M, P), np.bool_)
     _states(
-        np.ascontiguousarray(x0, dtype=np.float64), np.ascontiguousarray(z, dtype=np.float64),
-        use_c, interval, float(dt), float(max_coast_s), gain, group, states, unseen, offset,
-        again_at, fresh,
+        _own(x0, np.float64), _own(z, np.float64), use_c, interval, float(dt),
+        float(max_coast_s), gain, group, states, unseen, offset, again_at, fresh,
     )  # fmt: skip
     held = np.zeros((M, P))
     for row in np.flatnonzero(again_at):  # the reference's norm, on the same (C,) vector
