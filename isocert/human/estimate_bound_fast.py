@@ -60,13 +60,45 @@ def _bound(
 
 
 @_jit
+def _step(gain: FloatArray, L: float, fresh: bool, step: FloatArray) -> None:
+    """step (3, 3) = (I - K H) F(L), or (I - K H) alone for a fresh point (K = ``gain``)."""
+    F = np.zeros((3, 3))
+    F[0, 0] = F[1, 1] = F[2, 2] = 1.0
+    F[0, 1] = F[1, 2] = L
+    F[0, 2] = 0.5 * L * L
+    for i in range(3):
+        for j in range(3):
+            fij = (1.0 if i == j else 0.0) if fresh else F[i, j]
+            f0j = (1.0 if j == 0 else 0.0) if fresh else F[0, j]
+            step[i, j] = fij - gain[i] * f0j
+
+
+@_jit
+def _growths(
+    gain: FloatArray,
+    interval_steps: NDArray[np.int64],
+    fresh: BoolArray,
+    dt: float,
+    lyap_chol_t: FloatArray,
+    lyap_chol_inv_t: FloatArray,
+    out: FloatArray,
+) -> None:
+    """out (U,) = |L^T step L^-T|_2, the growth of the tail in one step, for U distinct
+    (``gain`` (U, 3), ``interval_steps`` (U,), ``fresh`` (U,)) steps."""
+    step = np.zeros((3, 3))
+    for u in range(gain.shape[0]):
+        _step(gain[u], interval_steps[u] * dt, fresh[u], step)
+        m = lyap_chol_t @ step @ lyap_chol_inv_t
+        out[u] = np.sqrt(np.linalg.eigvalsh(np.ascontiguousarray(m.T) @ m)[-1])
+
+
+@_jit
 def _kernel(
     A: float,
     V: float,
     r: float,
     lyap: FloatArray,
-    lyap_chol_t: FloatArray,
-    lyap_chol_inv_t: FloatArray,
+    growth: FloatArray,
     lyap_inv: FloatArray,
     W: int,
     dt: float,
@@ -95,16 +127,11 @@ def _kernel(
     last_time = np.zeros(P)
     out = np.zeros(P)
     step = np.zeros((3, 3))
-    F = np.zeros((3, 3))
     tmp = np.zeros((3, 2 * W))
     for e in range(M + 1):
         if e > 0:
             n = interval_steps[e - 1]
             L = n * dt
-            F[:, :] = 0.0
-            F[0, 0] = F[1, 1] = F[2, 2] = 1.0
-            F[0, 1] = F[1, 2] = L
-            F[0, 2] = 0.5 * L * L
             old = slot
             for p in range(P):
                 if fresh[e - 1, p]:  # seen again: restart from the held error
@@ -129,15 +156,9 @@ def _kernel(
                                 q += xs[i] * lyap[i, j] * xs[j]
                         widest = max(widest, np.sqrt(max(q, 0.0)))
                     tail[p] += A * Lo * widest
-                # step = (I - K H) F, or (I - K H) alone for a fresh point
-                for i in range(3):
-                    for j in range(3):
-                        fij = (1.0 if i == j else 0.0) if fresh[e - 1, p] else F[i, j]
-                        f0j = (1.0 if j == 0 else 0.0) if fresh[e - 1, p] else F[0, j]
-                        step[i, j] = fij - gain[e - 1, p, i] * f0j
-                m = lyap_chol_t @ step @ lyap_chol_inv_t
-                tail[p] *= np.sqrt(np.linalg.eigvalsh(np.ascontiguousarray(m.T) @ m)[-1])
-                tmp[:, :] = step @ src[p]
+                _step(gain[e - 1, p], L, fresh[e - 1, p], step)
+                tail[p] *= growth[e - 1, p]  # _growths: the step's induced norm
+                np.dot(step, src[p], tmp)  # step @ src[p], into tmp (the same gemm)
                 src[p, :, :] = tmp
                 for i in range(3):
                     u0 = (1.0 if i == 0 else 0.0) - gain[e - 1, p, i]
@@ -194,14 +215,33 @@ def bound_series(
     tracked = np.empty((tau.shape[0], P))
     at_frame = np.empty((M + 1, P))
     chol = np.linalg.cholesky(lyapunov)
+    steps = np.ascontiguousarray(interval_steps, dtype=np.int64)
+    gain_c = np.ascontiguousarray(gain, dtype=np.float64)
+    fresh_c = np.ascontiguousarray(fresh, dtype=np.bool_)
+    # the tail's growth depends on the step alone: once per distinct (gain, interval, fresh)
+    keys = np.empty((M * P, 5))
+    keys[:, :3] = gain_c.reshape(M * P, 3)
+    keys[:, 3] = np.repeat(steps, P)
+    keys[:, 4] = fresh_c.reshape(M * P)
+    _, pick, inverse = np.unique(
+        keys.view(np.dtype((np.void, 40))).ravel(), return_index=True, return_inverse=True
+    )  # by bytes: steps that differ only in a zero's sign stay apart, bit for bit
+    distinct = np.empty(pick.shape[0])
+    _growths(
+        np.ascontiguousarray(keys[pick, :3]),
+        np.ascontiguousarray(np.repeat(steps, P)[pick]),
+        np.ascontiguousarray(fresh_c.reshape(M * P)[pick]),
+        float(dt),
+        np.ascontiguousarray(chol.T),
+        np.ascontiguousarray(np.linalg.inv(chol.T)),
+        distinct,
+    )
     _kernel(
         float(max_acceleration), float(max_speed), float(noise_var),
-        np.ascontiguousarray(lyapunov), np.ascontiguousarray(chol.T),
-        np.ascontiguousarray(np.linalg.inv(chol.T)),
-        np.ascontiguousarray(np.linalg.inv(lyapunov)), int(window), float(dt),
-        np.ascontiguousarray(interval_steps, dtype=np.int64),
-        np.ascontiguousarray(gain, dtype=np.float64), np.ascontiguousarray(update, dtype=np.bool_),
-        np.ascontiguousarray(fresh, dtype=np.bool_), np.ascontiguousarray(held, dtype=np.float64),
+        np.ascontiguousarray(lyapunov), np.ascontiguousarray(distinct[inverse].reshape(M, P)),
+        np.ascontiguousarray(np.linalg.inv(lyapunov)), int(window), float(dt), steps,
+        gain_c, np.ascontiguousarray(update, dtype=np.bool_), fresh_c,
+        np.ascontiguousarray(held, dtype=np.float64),
         np.ascontiguousarray(event_time, dtype=np.float64),
         np.ascontiguousarray(cov0, dtype=np.float64), np.ascontiguousarray(gen0, dtype=np.float64),
         bool(cold), np.ascontiguousarray(first, dtype=np.int64),
