@@ -16,7 +16,10 @@ It predicts from frame to frame and updates at each valid frame (frames of point
 flagged gaps are skipped: predict only). Between frames, and by the latency after a frame,
 the estimate at a control step is the last posterior predicted forward with F, which is
 exactly what predicting every control step would give. All P * 3 coordinates are filtered
-at once as columns (the loop runs over camera frames, not control steps).
+at once as columns (the loop runs over camera frames, not control steps). The frame loop is
+``isocert.human.estimate_fast.frame_loop`` (the covariance and gains once per distinct
+valid/gap pattern, the state update compiled: bit for bit the NumPy reference
+``isocert.human.estimate_loop.frame_loop``, which ``ISOCERT_ESTIMATE_PATH=numpy`` selects).
 
 Predicting a constant acceleration through a gap of seconds would throw the estimate
 metres away, so prediction without a valid frame stops after ``max_coast_s``: the

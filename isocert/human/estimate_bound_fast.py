@@ -2,8 +2,11 @@
 ``isocert.human.estimate_bound`` step for step, without NumPy's per-call overhead (a
 frame at every 2 ms control step made the reference the slowest part of an estimate).
 tests/test_estimate_bound.py holds the two equal; ISOCERT_BOUND_PATH=numpy runs the
-reference. Compiled on first use, cached on disk.
-Pure arithmetic, no file IO. Shapes: M frames, P points, W kept intervals, T steps."""
+reference. The tail's growth per step (two 3 x 3 products and an eigvalsh) depends on the
+step alone, so it is computed once per distinct (gain, interval, fresh) step (``_growths``;
+a settled filter has a handful), with the same operations as in the loop. Compiled on first
+use, cached on disk. Pure arithmetic, no file IO. Shapes: M frames, P points, W kept
+intervals, T steps."""
 
 from __future__ import annotations
 
