@@ -227,3 +227,13 @@ def test_random_reaching_identical(monkeypatch: pytest.MonkeyPatch) -> None:
     truth = samples(random_reaching([0.3, -0.4, 0.2], [0.7, 0.2, 0.6], seed=5), 6.0, 0.002)
     ref, fast = _both(monkeypatch, lambda: estimate(truth, rate_hz=60.0, noise_std_m=0.005, seed=9))
     _assert_identical(ref, fast)
+
+
+@pytest.mark.suite
+def test_recorded_take_cell_estimate_identical(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A recorded-take cell (the CollaborativeHammering Vicon take of ../shared, three points,
+    60 Hz camera with 2 mm noise) over the 30 s horizon ``simulate`` uses."""
+    loaded = load_cell(CELLS / "scenarios" / "recorded_hammering.yaml")
+    ref, fast = _both(monkeypatch, lambda: human_motion(loaded, 30.0, 0)[1])
+    assert len(ref.names) == 3
+    _assert_identical(ref, fast)
