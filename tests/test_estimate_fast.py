@@ -136,6 +136,23 @@ def test_pattern_gains_copy_cycles_exactly(
     assert np.array_equal(got, _brute_gains(cov0, use, interval, dt, 20.0, noise**2))
 
 
+@pytest.mark.parametrize("remembered", [3, 40])
+def test_pattern_gains_with_a_short_memory(
+    monkeypatch: pytest.MonkeyPatch, remembered: int
+) -> None:
+    """The memory of seen frames is bounded (SEEN_MAX): a cycle longer than it is never
+    found and the frames are stepped on (3), a shorter one is still copied (40); both
+    exact."""
+    monkeypatch.setattr(estimate_fast, "SEEN_MAX", remembered)
+    dt, M = 0.002, 2000
+    interval = np.ones(M, np.int64)
+    use = np.ones(M, bool)
+    use[700:720] = False
+    cov0 = np.diag([1.0, 4.0, 100.0])
+    got = estimate_fast.pattern_gains(cov0, use, interval, dt=dt, jerk_std=1.3, noise_var=0.0)
+    assert np.array_equal(got, _brute_gains(cov0, use, interval, dt, 1.3, 0.0))
+
+
 def _circles(T: int, gap: tuple[int, int] | None, dt: float = 0.002) -> HumanSamples:
     t = np.arange(T) * dt
     pos, vel, acc = (np.zeros((T, 2, 3)) for _ in range(3))

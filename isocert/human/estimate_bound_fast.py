@@ -3,8 +3,9 @@
 frame at every 2 ms control step made the reference the slowest part of an estimate).
 tests/test_estimate_bound.py holds the two equal; ISOCERT_BOUND_PATH=numpy runs the
 reference. The tail's growth per step (two 3 x 3 products and an eigvalsh) depends on the
-step alone, so it is computed once per distinct (gain, interval, fresh) step (``_growths``;
-a settled filter has a handful), with the same operations as in the loop. Compiled on first
+step alone, so it is computed once per distinct (gain, interval, fresh) step (``_growths``,
+at the kernel's start; a settled filter has a handful), with the same operations as in the
+loop. Compiled on first
 use, cached on disk. Pure arithmetic, no file IO. Shapes: M frames, P points, W kept
 intervals, T steps."""
 
@@ -101,7 +102,12 @@ def _kernel(
     V: float,
     r: float,
     lyap: FloatArray,
-    growth: FloatArray,
+    distinct_gain: FloatArray,
+    distinct_steps: NDArray[np.int64],
+    distinct_fresh: BoolArray,
+    which: NDArray[np.int64],
+    lyap_chol_t: FloatArray,
+    lyap_chol_inv_t: FloatArray,
     lyap_inv: FloatArray,
     W: int,
     dt: float,
@@ -120,6 +126,10 @@ def _kernel(
     at_frame: FloatArray,
 ) -> None:
     M, P = gain.shape[0], gain.shape[1]
+    growth = np.empty(distinct_gain.shape[0])  # per distinct step; which: (M P,) -> its row
+    _growths(
+        distinct_gain, distinct_steps, distinct_fresh, dt, lyap_chol_t, lyap_chol_inv_t, growth
+    )
     src = np.zeros((P, 3, 2 * W))
     length = np.zeros(W)
     slot = 0
@@ -160,7 +170,7 @@ def _kernel(
                         widest = max(widest, np.sqrt(max(q, 0.0)))
                     tail[p] += A * Lo * widest
                 _step(gain[e - 1, p], L, fresh[e - 1, p], step)
-                tail[p] *= growth[e - 1, p]  # _growths: the step's induced norm
+                tail[p] *= growth[which[(e - 1) * P + p]]  # the step's induced norm
                 np.dot(step, src[p], tmp)  # step @ src[p], into tmp (the same gemm)
                 src[p, :, :] = tmp
                 for i in range(3):
@@ -229,19 +239,13 @@ def bound_series(
     _, pick, inverse = np.unique(
         keys.view(np.dtype((np.void, 40))).ravel(), return_index=True, return_inverse=True
     )  # by bytes: steps that differ only in a zero's sign stay apart, bit for bit
-    distinct = np.empty(pick.shape[0])
-    _growths(
-        np.ascontiguousarray(keys[pick, :3]),
-        np.ascontiguousarray(np.repeat(steps, P)[pick]),
-        np.ascontiguousarray(fresh_c.reshape(M * P)[pick]),
-        float(dt),
-        np.ascontiguousarray(chol.T),
-        np.ascontiguousarray(np.linalg.inv(chol.T)),
-        distinct,
-    )
     _kernel(
         float(max_acceleration), float(max_speed), float(noise_var),
-        np.ascontiguousarray(lyapunov), np.ascontiguousarray(distinct[inverse].reshape(M, P)),
+        np.ascontiguousarray(lyapunov), np.ascontiguousarray(keys[pick, :3]),
+        np.ascontiguousarray(np.repeat(steps, P)[pick]),
+        np.ascontiguousarray(fresh_c.reshape(M * P)[pick]),
+        np.ascontiguousarray(inverse.reshape(M * P), dtype=np.int64),
+        np.ascontiguousarray(chol.T), np.ascontiguousarray(np.linalg.inv(chol.T)),
         np.ascontiguousarray(np.linalg.inv(lyapunov)), int(window), float(dt), steps,
         gain_c, np.ascontiguousarray(update, dtype=np.bool_), fresh_c,
         np.ascontiguousarray(held, dtype=np.float64),

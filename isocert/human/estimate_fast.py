@@ -44,6 +44,25 @@ _S = TypeVar("_S", bound=np.generic)
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 
+SEEN_MAX = 4096
+"""Frames remembered while looking for a cycle (~1 MB); a longer transient is stepped on."""
+
+
+def _repeats(code: IntArray, e: int, period: int) -> int:
+    """How many frames from ``e`` on have the input of the frame ``period`` before them
+    (at least 1: frame e's own input matched), searched in growing chunks so that a copy
+    costs its own length, not the rest of the run."""
+    M, length, chunk = int(code.shape[0]), 1, 256
+    while e + length < M:
+        hi = min(M, e + length + chunk)
+        lo = e + length
+        differ = np.flatnonzero(code[lo:hi] != code[lo - period : hi - period])
+        if differ.size:
+            return length + int(differ[0])
+        length, chunk = hi - e, 2 * chunk
+    return M - e
+
+
 def pattern_gains(
     cov0: FloatArray,
     use: BoolArray,
@@ -59,9 +78,9 @@ def pattern_gains(
     the (covariance, input) pair repeats; then the cycle is copied while the inputs repeat."""
     M = use.shape[0]
     gains = np.zeros((M, 3))
-    posterior = np.empty((M, 3, 3))
     code = interval_steps.astype(np.int64) * 2 + use.astype(np.int64)  # the frame's input
-    seen: dict[tuple[bytes, int], int] = {}
+    seen: dict[tuple[bytes, int], int] = {}  # (prior bytes, input) -> frame, since a clear
+    kept: dict[int, FloatArray] = {}  # the posterior of each frame in `seen`
     models: dict[int, tuple[FloatArray, FloatArray]] = {}
     cov = np.ascontiguousarray(cov0, dtype=np.float64).reshape(1, 3, 3).copy()
     r = noise_var
@@ -71,14 +90,16 @@ def pattern_gains(
         start = seen.get(key)
         if start is not None:  # frame e starts as frame `start` did: copy the cycle
             period = e - start
-            rest = np.flatnonzero(code[e:] != code[start : M - period])
-            length = int(rest[0]) if rest.size else M - e
-            src = start + np.arange(length) % period
-            gains[e : e + length] = gains[src]
-            posterior[e : e + length] = posterior[src]
+            length = _repeats(code, e, period)
+            gains[e : e + length] = gains[start + np.arange(length) % period]
+            cov = kept[start + (length - 1) % period].copy()
             e += length
-            cov = posterior[e - 1].reshape(1, 3, 3).copy()
+            seen.clear()  # the inputs changed (or ended): a new transient
+            kept.clear()
             continue
+        if len(seen) >= SEEN_MAX:  # memory stays bounded; only a copy is missed
+            seen.clear()
+            kept.clear()
         seen[key] = e
         n = int(interval_steps[e])
         if n not in models:
@@ -91,7 +112,7 @@ def pattern_gains(
         cov = cov - gain[:, :, None] * cov[:, None, 0, :]
         cov = 0.5 * (cov + cov.transpose(0, 2, 1))
         gains[e] = gain[0]
-        posterior[e] = cov[0]
+        kept[e] = cov
         e += 1
     return gains
 
