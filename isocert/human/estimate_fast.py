@@ -12,9 +12,10 @@ camera over a 20 s run). Two facts make it cheap:
 2. That recursion is a deterministic map of (covariance, interval, valid): once a
    (covariance bytes, interval, valid) triple repeats, the gains repeat with it for as long
    as the inputs repeat with the same period. A settled filter reaches such a cycle within
-   tens to a few hundred frames (period 1 at 500 Hz, 3-48 frames at 60 Hz, whose frame
-   intervals alternate 8 and 9 steps); from there the gains are copied, not computed.
-   The copy is exact by construction, not a convergence test.
+   tens to a few hundred frames (period 1 at 500 Hz with noise, 6-11 without, 3-48 at
+   60 Hz, whose frame intervals alternate 8 and 9 steps); from there the gains are copied,
+   not computed. The copy is exact by construction, not a convergence test. At most
+   ``SEEN_MAX`` frames are remembered (a longer cycle is stepped, not copied).
 
 The state update (coast, innovation, gain) is then a compiled loop (``_states``) with the
 reference's floating-point operations in the same order, elementwise (no reductions, no
