@@ -84,24 +84,60 @@ def approach_components(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per step and pair, (T, P) m/s each: the robot point's velocity toward the person
     (-u . v_e) and the person's toward the robot point (u . v_h), u from the person's centre
-    to the robot point (TRUE motion); their sum is the approach speed -v_rel."""
+    to the robot point (TRUE motion); their sum is the approach speed -v_rel.
+
+    The control points' kinematics are those the loop logged (``RunLog.point_position``,
+    ``point_velocity``) when it computed them for exactly the control points' frames, else
+    computed again; the dot products go through NumPy's dot of two 3-vectors either way
+    (``np.vecdot`` applies it row by row), so both give the numbers of a per-step loop."""
     T, P = log.d.shape
     robot, person = np.zeros((T, P)), np.zeros((T, P))
     if T == 0 or P == 0:
         return robot, person
-    ids = [c.frame_id for c in cell.control_points]
+    ids = tuple(c.frame_id for c in cell.control_points)
     R = len(cell.regions)
     h_idx = [human.names.index(g.id) for g in cell.regions]
+    logged = log.frame_ids == ids and log.point_position.shape[:2] == (T, len(ids))
+    vecdot = getattr(np, "vecdot", None)  # NumPy >= 2
+    if not logged or vecdot is None:
+        return _approach_by_step(cell, log, human, ids, h_idx, logged)
+    for p in range(P):
+        c, r = divmod(p, R)
+        dx = log.point_position[:, c] - human.position[:T, h_idx[r]]  # (T, 3)
+        rho = np.sqrt(vecdot(dx, dx))
+        ok = rho >= 1e-9  # coincident centres: no direction, no share
+        u = dx[ok] / rho[ok][:, None]
+        robot[ok, p] = -vecdot(u, log.point_velocity[:, c][ok])
+        person[ok, p] = vecdot(u, human.velocity[:T, h_idx[r]][ok])
+    return robot, person
+
+
+def _approach_by_step(
+    cell: Cell,
+    log: RunLog,
+    human: HumanSamples,
+    ids: tuple[int, ...],
+    h_idx: list[int],
+    logged: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``approach_components`` one step at a time (the reference; NumPy < 2)."""
+    T, P = log.d.shape
+    R = len(cell.regions)
+    robot, person = np.zeros((T, P)), np.zeros((T, P))
     for k in range(T):
-        kin = cell.robot.point_kinematics(log.q[k], log.qdot[k], ids)
+        if logged:
+            position, velocity = log.point_position[k], log.point_velocity[k]
+        else:
+            kin = cell.robot.point_kinematics(log.q[k], log.qdot[k], ids)
+            position, velocity = kin.position, kin.velocity
         for p in range(P):
             c, r = divmod(p, R)
-            dx = kin.position[c] - human.position[k, h_idx[r]]
+            dx = position[c] - human.position[k, h_idx[r]]
             rho = float(np.linalg.norm(dx))
             if rho < 1e-9:  # coincident centres: no direction, no share
                 continue
             u = dx / rho
-            robot[k, p] = -float(u @ kin.velocity[c])
+            robot[k, p] = -float(u @ velocity[c])
             person[k, p] = float(u @ human.velocity[k, h_idx[r]])
     return robot, person
 
@@ -153,5 +189,27 @@ def _timeseries_text(
     buffer = io.StringIO(newline="")
     writer = csv.writer(buffer)
     writer.writerow(header)
-    writer.writerows(np.round(table, 9).tolist())
-    return buffer.getvalue()
+    return buffer.getvalue() + csv_rows(np.round(table, 9))
+
+
+def csv_rows(table: np.ndarray) -> str:
+    """The rows ``csv.writer(...).writerows(table.tolist())`` writes for a float table
+    (T, C): each value as ``repr`` (what the writer writes for a float, never quoted),
+    joined by ``,``, each row ended by ``\r\n``. Each column's distinct values (by their
+    bits: 0.0 and -0.0 stay apart) are formatted once, so a column that holds still costs
+    one ``repr``."""
+    if table.ndim != 2 or table.dtype != np.float64:
+        raise ValueError(f"a (T, C) float64 table is needed, got {table.dtype} {table.shape}")
+    T, C = table.shape
+    if T == 0:
+        return ""
+    if C == 0:
+        return "\r\n" * T  # what the writer writes for an empty row
+    bits = np.ascontiguousarray(table).view(np.int64)
+    columns = []
+    for c in range(C):
+        distinct, where = np.unique(bits[:, c], return_inverse=True)
+        # repr of a list formats every float as repr does, in C
+        text = repr(distinct.view(np.float64).tolist())[1:-1].split(", ")
+        columns.append(np.array(text, dtype=object)[where.reshape(-1)].tolist())
+    return "".join([",".join(row) + "\r\n" for row in zip(*columns, strict=True)])

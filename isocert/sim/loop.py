@@ -141,6 +141,13 @@ class RunLog:
     cycle_time_s: float | None = None
     steps: int = 0
     extra: dict[str, FloatArray] = field(default_factory=dict)
+    #: The kinematics the controller used at each step, of the frames ``frame_ids`` (the
+    #: control points, then the task frame if it is none of them): (T, K, 3) m and m/s, as
+    #: ``RobotModel.point_kinematics(q[k], qdot[k], frame_ids)`` gave them (the checks and
+    #: files read them instead of computing them again).
+    point_position: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    point_velocity: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    frame_ids: tuple[int, ...] = ()
 
     def trim(self) -> None:
         """Cut every array to the steps actually run."""
@@ -151,14 +158,15 @@ class RunLog:
         self.extra = {key: v[:k] for key, v in self.extra.items()}
 
 
-def _empty_log(T: int, n: int, P: int) -> RunLog:
-    f = np.zeros
+def _empty_log(T: int, n: int, P: int, frame_ids: tuple[int, ...] = ()) -> RunLog:
+    f, K = np.zeros, len(frame_ids)
     return RunLog(
         t=f(T), q=f((T, n)), qdot=f((T, n)), x_task=f((T, 3)), x_ref=f((T, 3)),
         x_nominal=f((T, 3)), d=f((T, P)), v_rel=f((T, P)), v_max=f((T, P)), a_max=f((T, P)),
         h=f((T, P)), active=f((T, P), bool), fallback=f(T, bool), infeasible=f(T, bool),
         outside_covering=f(T, bool), a_max_clipped=f(T, bool), ssm_stop=f(T, bool),
         slack_max=f(T), fallback_reason=np.full(T, "", dtype=object),
+        point_position=f((T, K, 3)), point_velocity=f((T, K, 3)), frame_ids=tuple(frame_ids),
     )  # fmt: skip
 
 
@@ -173,11 +181,16 @@ def run(
 ) -> RunLog:
     """Run one method for at most ``spec.horizon_steps`` steps; stops early once the cycle
     is complete (plus ``SETTLE_S``). ``on_step(k, q)`` lets a PyBullet world log geometric
-    distances at the executed configuration; ``progress(k)`` is called every 100 steps."""
+    distances at the executed configuration; ``progress(k)`` is called every 100 steps.
+
+    Work not repeated (each the same numbers as computing it again): the kinematics of a
+    step whose (q, qdot) are bit for bit the last step's (a robot held at rest), and the
+    nominal reference after ``reference.duration_s``, where it rests for good."""
     robot, dt = spec.robot, spec.dt
     T = min(spec.horizon_steps, human.steps)
     n, P = robot.n, len(safety.pairs.radius)
-    log = _empty_log(T, n, P)
+    frame_ids, task_point = spec.frame_ids, spec.task_point
+    log = _empty_log(T, n, P, frame_ids)
     q, qdot = np.array(spec.q0, dtype=float), np.zeros(n)
     ref_clock = 0.0
     ref_end = spec.reference.duration_s  # the clock runs in reference time
@@ -202,19 +215,28 @@ def run(
             raise ModelError(f"sensing bound must be (T, R) m, got {bound.shape}")
         if not np.all(np.isfinite(bound[:T])) or np.any(bound[:T] < 0.0):
             raise ModelError("sensing bound must be finite and >= 0 m")
+    seen_p, seen_v, seen_a = human.seen_position, human.seen_velocity, human.seen_acceleration
+    # the per-step scalars, kept in lists and written once at the end
+    t_log: list[float] = []
+    flags: list[tuple[bool, bool, bool, bool, bool]] = []
+    slack_log: list[float] = []
+    reasons: list[str] = []
+    kin_q = kin_qdot = b""  # the (q, qdot) bits of ``kin``
+    kin = None
+    rest_position: FloatArray | None = None  # x_nominal once the reference rests for good
     for k in range(T):
         t = k * dt
-        kin = robot.point_kinematics(q, qdot, spec.frame_ids)
-        x, xd = kin.position[spec.task_point], kin.velocity[spec.task_point]
-        state = StepState(k, dt, ref_clock, kin, spec.task_point, q, qdot, human, safety)
+        q_bits, qdot_bits = q.tobytes(), qdot.tobytes()
+        if kin is None or q_bits != kin_q or qdot_bits != kin_qdot:
+            kin = robot.point_kinematics(q, qdot, frame_ids)
+            kin_q, kin_qdot = q_bits, qdot_bits
+        x, xd = kin.position[task_point], kin.velocity[task_point]
+        state = StepState(k, dt, ref_clock, kin, task_point, q, qdot, human, safety)
         ref, rate = method.reference(state)
         xdd_des = nominal_acceleration(x, xd, ref, spec.kp, spec.kd)
         if bound is not None:
             safety.set_sensing_bound_checked(bound[k])
-        result = safety.step(
-            kin, q, qdot, spec.task_point, xdd_des,
-            human.seen_position[k], human.seen_velocity[k], human.seen_acceleration[k],
-        )  # fmt: skip
+        result = safety.step(kin, q, qdot, task_point, xdd_des, seen_p[k], seen_v[k], seen_a[k])
         qddot, stop = method.command(state, result.qddot)
         if P and ideal and result.d.shape[0] == P:  # the controller saw the truth
             log.d[k], log.v_rel[k] = result.d, result.v_rel
@@ -226,17 +248,24 @@ def run(
             )
             log.d[k], log.v_rel[k], log.v_max[k], log.a_max[k] = geo.d, geo.v, v_max_t, a_max_t
             log.h[k], log.active[k] = result.h, result.active
-        log.t[k], log.q[k], log.qdot[k], log.x_task[k] = t, q, qdot, x
+        log.q[k], log.qdot[k], log.x_task[k] = q, qdot, x
+        log.point_position[k], log.point_velocity[k] = kin.position, kin.velocity
         log.x_ref[k] = ref.position
-        log.x_nominal[k] = spec.reference.sample(t).position
-        log.fallback[k], log.infeasible[k] = result.fallback, result.infeasible
-        log.fallback_reason[k] = result.fallback_reason
-        log.outside_covering[k], log.a_max_clipped[k] = (
-            result.outside_covering,
-            result.a_max_clipped,
-        )
-        log.ssm_stop[k] = stop
-        log.slack_max[k] = float(result.slack.max()) if result.slack.size else 0.0
+        if t <= ref_end:
+            log.x_nominal[k] = spec.reference.sample(t).position
+        else:  # at rest for good after duration_s (the Reference protocol)
+            if rest_position is None:
+                rest_position = spec.reference.sample(t).position
+            log.x_nominal[k] = rest_position
+        t_log.append(t)
+        flags.append(
+            (
+                result.fallback, result.infeasible, result.outside_covering,
+                result.a_max_clipped, stop,
+            )
+        )  # fmt: skip
+        reasons.append(result.fallback_reason)
+        slack_log.append(_max(result.slack))
         if on_step is not None:
             on_step(k, q)
         if progress is not None and k % 100 == 0:
@@ -253,9 +282,26 @@ def run(
         if done_at is not None and k - done_at >= settle_steps:
             break
         q, qdot = plant.step(q, qdot, qddot)
-    log.extra.update(method.series(log.steps))
+    steps = log.steps
+    log.t[:steps] = t_log
+    log.slack_max[:steps] = slack_log
+    log.fallback_reason[:steps] = reasons
+    if steps:
+        columns = np.array(flags, dtype=bool)
+        for i, out in enumerate(
+            (log.fallback, log.infeasible, log.outside_covering, log.a_max_clipped, log.ssm_stop)
+        ):
+            out[:steps] = columns[:, i]
+    log.extra.update(method.series(steps))
     log.trim()
     return log
+
+
+def _max(values: FloatArray) -> float:
+    """``float(values.max())``, 0.0 when empty; one element without NumPy's reduction."""
+    if values.size == 1:
+        return float(values.tolist()[0])
+    return float(values.max()) if values.size else 0.0
 
 
 def _within(x: FloatArray, targets: FloatArray | None, i: int, tolerance_m: float) -> bool:
