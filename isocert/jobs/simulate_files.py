@@ -195,18 +195,18 @@ def _timeseries_text(
 def csv_rows(table: np.ndarray) -> str:
     """The rows ``csv.writer(...).writerows(table.tolist())`` writes for a float table
     (T, C): each value as ``repr`` (what the writer writes for a float, never quoted),
-    joined by ``,``, each row ended by ``\r\n``. Each column's distinct values (by their
+    joined by ``,``, each row ended by CR LF. Each column's distinct values (by their
     bits: 0.0 and -0.0 stay apart) are formatted once, so a column that holds still costs
     one ``repr``."""
     if table.ndim != 2 or table.dtype != np.float64:
         raise ValueError(f"a (T, C) float64 table is needed, got {table.dtype} {table.shape}")
-    T, C = table.shape
+    T, C = int(table.shape[0]), int(table.shape[1])
     if T == 0:
         return ""
     if C == 0:
         return "\r\n" * T  # what the writer writes for an empty row
     bits = np.ascontiguousarray(table).view(np.int64)
-    columns = []
+    columns: list[list[str]] = []
     for c in range(C):
         distinct, where = np.unique(bits[:, c], return_inverse=True)
         # repr of a list formats every float as repr does, in C
