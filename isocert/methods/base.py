@@ -201,6 +201,28 @@ def cycle_clause(o: Outcome) -> str:
     return f"cycle {o.cycle_time_s:.2f} s"
 
 
+class Sampler:
+    """``reference.sample(tau)`` that answers a repeated tau (bit for bit the last one: a
+    reference clock held still) with the last sample instead of computing it again."""
+
+    __slots__ = ("_reference", "_sign", "_state", "_tau")
+
+    def __init__(self, reference: Reference) -> None:
+        self._reference = reference
+        self._tau = math.nan  # equal to no tau
+        self._sign = 1.0
+        self._state: RefState | None = None
+
+    def __call__(self, tau: float) -> RefState:
+        state = self._state
+        # the same number and the same sign of zero (0.0 == -0.0)
+        if tau == self._tau and math.copysign(1.0, tau) == self._sign and state is not None:
+            return state
+        state = self._reference.sample(tau)
+        self._tau, self._sign, self._state = tau, math.copysign(1.0, tau), state
+        return state
+
+
 class PlainRun:
     """The task as planned (rate 1), qddot unchanged: nominal and ZCBF."""
 

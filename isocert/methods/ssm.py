@@ -53,6 +53,7 @@ from isocert.methods.base import (
     FloatArray,
     MethodRun,
     Outcome,
+    Sampler,
     StepState,
     contact_clause,
     cycle_clause,
@@ -269,8 +270,13 @@ class Ssm:
 
 
 class _SsmRun:
+    """One SSM run. Work not repeated while the robot holds still (each the same numbers as
+    computing it again): the reference at a held clock, T_s at the last step's qdot bits,
+    the proportional stop at the last step's (q, qdot) bits, the constant v_h."""
+
     def __init__(self, method: Ssm, reference: Reference, steps: int) -> None:
         self._m, self._p, self._reference = method, method.params, reference
+        self._sample = Sampler(reference)
         # the per-run constants, computed once (the same sums as the properties)
         self._t_r, self._c = method.params.t_r, method.params.constant_m
         self._qddot_max = method.params.qddot_max
@@ -279,15 +285,36 @@ class _SsmRun:
         self._s_p = np.zeros(steps)
         self._t_s_log = np.zeros(steps)
         self._stop = False
+        self._v_h: FloatArray | None = None  # the ISO constant per pair, read-only
+        self._t_s_bits, self._t_s_now = b"", 0.0  # T_s at the last qdot seen
+        self._held: tuple[RefState, RefState] | None = None  # (r, r paused) of the last stop
+        self._stop_bits, self._stop_qddot = b"", np.zeros(0)  # the last proportional stop
 
     def _t_s(self, qdot: FloatArray) -> float:
         """``SsmParameters.stopping_time`` [s] with this run's constants."""
         t_s = self._p.stopping_time_s
         return t_s if t_s is not None else stopping_time(qdot, self._qddot_max)
 
+    def _t_s_state(self, qdot: FloatArray) -> float:
+        """``_t_s`` of the robot's own qdot, kept for the next step at the same bits."""
+        if self._p.stopping_time_s is not None:
+            return self._p.stopping_time_s
+        bits = qdot.tobytes()
+        if bits != self._t_s_bits:
+            self._t_s_bits, self._t_s_now = bits, stopping_time(qdot, self._qddot_max)
+        return self._t_s_now
+
+    def _iso_v_h(self, d: FloatArray) -> FloatArray:
+        v_h = self._v_h
+        if v_h is None or v_h.shape != d.shape:
+            v_h = np.full(d.shape, self._p.v_h_m_s)
+            v_h.setflags(write=False)
+            self._v_h = v_h
+        return v_h
+
     def reference(self, step: StepState) -> tuple[RefState, float]:
         p, safety, k = self._p, step.safety, step.k
-        r = self._reference.sample(step.clock)
+        r = self._sample(step.clock)
         self._stop = False
         if safety.pairs.radius.size == 0:
             return r, 1.0
@@ -298,11 +325,11 @@ class _SsmRun:
         pi, ri = safety.pairs.point_index, safety.pairs.region_index
         v_r = np.maximum(-np.einsum("pi,pi->p", u, step.kin.velocity[pi]), 0.0)
         if p.human_speed == "iso":
-            v_h = np.full(d.shape, p.v_h_m_s)
+            v_h = self._iso_v_h(d)
         else:
             seen = step.human.seen_velocity[k][ri]
             v_h = np.maximum(np.einsum("pi,pi->p", u, seen), 0.0)
-        t_s = self._t_s(step.qdot)
+        t_s = self._t_s_state(step.qdot)
         s_p = protective_distance(v_h, v_r, self._t_r, t_s, self._c)
         worst = int((d - s_p).argmin())
         stop = bool((d < s_p).any())
@@ -323,14 +350,27 @@ class _SsmRun:
         self._stop = stop
         if rate == 1.0:
             return r, 1.0
-        return RefState(r.position, r.velocity * rate, r.acceleration * rate * rate), rate
+        if not stop:
+            return RefState(r.position, r.velocity * rate, r.acceleration * rate * rate), rate
+        held = self._held
+        if held is not None and held[0] is r:
+            return held[1], rate  # the same reference, paused again
+        played = RefState(r.position, r.velocity * rate, r.acceleration * rate * rate)
+        self._held = (r, played)
+        return played, rate
 
     def command(self, step: StepState, qddot: FloatArray) -> tuple[FloatArray, bool]:
         if not self._stop:
             return qddot, False
-        t_s = max(self._t_s(step.qdot), step.dt)
+        bits = step.q.tobytes() + step.qdot.tobytes()
+        if bits == self._stop_bits:
+            return self._stop_qddot, True
+        t_s = max(self._t_s_state(step.qdot), step.dt)
         lb, ub = step.safety.boxes(step.q, step.qdot)
-        return np.minimum(np.maximum(-step.qdot / t_s, lb), ub), True
+        out = np.minimum(np.maximum(-step.qdot / t_s, lb), ub)
+        out.setflags(write=False)
+        self._stop_bits, self._stop_qddot = bits, out
+        return out, True
 
     def series(self, steps: int) -> dict[str, FloatArray]:
         return {

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from isocert.methods.base import (
     MethodRun,
     Outcome,
+    Sampler,
     StepState,
     contact_clause,
     cycle_clause,
@@ -75,10 +76,11 @@ class WaitingRun:
 
     def __init__(self, reference: Reference, steps: int) -> None:
         self._reference = reference
+        self._sample = Sampler(reference)  # the clock stops while the robot lags far
         self._rate = np.ones(steps)
 
     def reference(self, step: StepState) -> tuple[RefState, float]:
-        r = self._reference.sample(step.clock)
+        r = self._sample(step.clock)
         lag = norm3(step.kin.position[step.task_point] - r.position)
         s = min(1.0, max(0.0, (LAG_STOP_M - lag) / (LAG_STOP_M - LAG_START_M)))
         if step.k < self._rate.shape[0]:

@@ -414,7 +414,30 @@ def nominal_acceleration(
     xd = np.asarray(xd, dtype=np.float64)
     if x.shape != (3,) or xd.shape != (3,):
         raise ModelError(f"x and xd must have shape (3,), got {x.shape} and {xd.shape}")
-    out: FloatArray = ref.acceleration + kd_ * (ref.velocity - xd) + kp_ * (ref.position - x)
+    p, v, a = ref.position, ref.velocity, ref.acceleration
+    if (
+        isinstance(kp_, float | int)
+        and isinstance(kd_, float | int)
+        and p.shape == (3,)
+        and (v.shape == (3,) and a.shape == (3,))
+    ):
+        # The same six roundings per axis as the array expression below, in Python floats
+        # (a (3,) NumPy operation costs ~0.4 us; the result is the same to the bit).
+        kpf, kdf = float(kp_), float(kd_)
+        a0, a1, a2 = a.tolist()
+        v0, v1, v2 = v.tolist()
+        p0, p1, p2 = p.tolist()
+        x0, x1, x2 = x.tolist()
+        d0, d1, d2 = xd.tolist()
+        out = np.array(
+            (
+                a0 + kdf * (v0 - d0) + kpf * (p0 - x0),
+                a1 + kdf * (v1 - d1) + kpf * (p1 - x1),
+                a2 + kdf * (v2 - d2) + kpf * (p2 - x2),
+            )
+        )
+    else:
+        out = a + kd_ * (v - xd) + kp_ * (p - x)
     if not all(map(math.isfinite, out.tolist())):
         raise ModelError(
             f"nominal acceleration is not finite: x = {x.tolist()}, xd = {xd.tolist()}, "

@@ -27,9 +27,9 @@ from numpy.typing import NDArray
 
 from isocert.errors import ModelError
 from isocert.methods.base import Method, StepState, norm3
-from isocert.model.robot import RobotModel
+from isocert.model.robot import PointKinematics, RobotModel
 from isocert.safety.filter import SafetyFilter
-from isocert.sim.control import Reference, nominal_acceleration
+from isocert.sim.control import Reference, RefState, nominal_acceleration
 
 FloatArray = NDArray[np.float64]
 
@@ -223,6 +223,9 @@ def run(
     reasons: list[str] = []
     kin_q = kin_qdot = b""  # the (q, qdot) bits of ``kin``
     kin = None
+    pd_kin: PointKinematics | None = None  # the inputs of ``xdd_des``
+    pd_ref: RefState | None = None
+    xdd_des = np.zeros(3)
     rest_position: FloatArray | None = None  # x_nominal once the reference rests for good
     for k in range(T):
         t = k * dt
@@ -233,7 +236,10 @@ def run(
         x, xd = kin.position[task_point], kin.velocity[task_point]
         state = StepState(k, dt, ref_clock, kin, task_point, q, qdot, human, safety)
         ref, rate = method.reference(state)
-        xdd_des = nominal_acceleration(x, xd, ref, spec.kp, spec.kd)
+        if kin is not pd_kin or ref is not pd_ref:  # else the same (immutable) inputs
+            xdd_des = nominal_acceleration(x, xd, ref, spec.kp, spec.kd)
+            xdd_des.setflags(write=False)
+            pd_kin, pd_ref = kin, ref
         if bound is not None:
             safety.set_sensing_bound_checked(bound[k])
         result = safety.step(kin, q, qdot, task_point, xdd_des, seen_p[k], seen_v[k], seen_a[k])
