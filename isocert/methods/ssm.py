@@ -156,6 +156,42 @@ def protective_distance(
     return v_h * (t_r + t_s) + v_r * (t_r + 0.5 * t_s) + constant_m
 
 
+#: Up to this many pairs ``separation_check`` runs in Python floats (faster than NumPy's
+#: per-call overhead for a few elements; the same roundings, so the same numbers).
+SMALL_P = 8
+
+
+def separation_check(
+    d: FloatArray, v_h: FloatArray, v_r: FloatArray, t_r: float, t_s: float, constant_m: float
+) -> tuple[int, bool, float, float]:
+    """The protective stop's test over the pairs (P,): (the pair with the least margin
+    d - S_p, True if some pair has d < S_p, that pair's d [m] and S_p [m]); separations d,
+    human and robot speeds v_h, v_r (P,) m/s, times T_r, T_s s, C + Z_d + Z_r m. NumPy's
+    ``argmin`` answer, ties and NaN included."""
+    if d.shape[0] <= SMALL_P:
+        a, b = t_r + t_s, t_r + 0.5 * t_s  # as ``protective_distance`` groups them
+        dl = d.tolist()
+        s_p = [h * a + r * b + constant_m for h, r in zip(v_h.tolist(), v_r.tolist(), strict=True)]
+        margin = [x - y for x, y in zip(dl, s_p, strict=True)]
+        if margin and all(m == m for m in margin):  # no NaN: argmin is the first smallest
+            worst, low = 0, margin[0]
+            for i in range(1, len(margin)):
+                if margin[i] < low:
+                    worst, low = i, margin[i]
+            stop = any(x < y for x, y in zip(dl, s_p, strict=True))
+            return worst, stop, dl[worst], s_p[worst]
+    return separation_check_numpy(d, v_h, v_r, t_r, t_s, constant_m)
+
+
+def separation_check_numpy(
+    d: FloatArray, v_h: FloatArray, v_r: FloatArray, t_r: float, t_s: float, constant_m: float
+) -> tuple[int, bool, float, float]:
+    """``separation_check`` in NumPy (the reference; more than ``SMALL_P`` pairs)."""
+    s_p = protective_distance(v_h, v_r, t_r, t_s, constant_m)
+    worst = int((d - s_p).argmin())
+    return worst, bool((d < s_p).any()), float(d[worst]), float(s_p[worst])
+
+
 def speed_fraction(
     d: FloatArray,
     v_h: FloatArray,
@@ -330,9 +366,7 @@ class _SsmRun:
             seen = step.human.seen_velocity[k][ri]
             v_h = np.maximum(np.einsum("pi,pi->p", u, seen), 0.0)
         t_s = self._t_s_state(step.qdot)
-        s_p = protective_distance(v_h, v_r, self._t_r, t_s, self._c)
-        worst = int((d - s_p).argmin())
-        stop = bool((d < s_p).any())
+        _, stop, sep, s_p = separation_check(d, v_h, v_r, self._t_r, t_s, self._c)
         rate = 0.0 if stop else 1.0
         if self._m.scaling and not stop:
             jac = step.kin.jacobian[step.task_point]  # (3, n)
@@ -344,9 +378,7 @@ class _SsmRun:
                 stopping_scales=p.stopping_time_s is None,
             )  # fmt: skip
         if k < self._rate.shape[0]:
-            self._rate[k], self._sep[k], self._s_p[k], self._t_s_log[k] = (
-                rate, float(d[worst]), float(s_p[worst]), t_s,
-            )  # fmt: skip
+            self._rate[k], self._sep[k], self._s_p[k], self._t_s_log[k] = rate, sep, s_p, t_s
         self._stop = stop
         if rate == 1.0:
             return r, 1.0

@@ -226,6 +226,7 @@ def run(
     pd_kin: PointKinematics | None = None  # the inputs of ``xdd_des``
     pd_ref: RefState | None = None
     xdd_des = np.zeros(3)
+    within_kin: PointKinematics | None = None  # the kinematics of the last target check
     rest_position: FloatArray | None = None  # x_nominal once the reference rests for good
     for k in range(T):
         t = k * dt
@@ -277,8 +278,10 @@ def run(
         if progress is not None and k % 100 == 0:
             progress(k)
         ref_clock += rate * dt
-        while reached < K and _within(x, targets, reached, spec.waypoint_tolerance_m):
-            reached += 1
+        if kin is not within_kin:  # else x is the one found short of target ``reached``
+            while reached < K and _within(x, targets, reached, spec.waypoint_tolerance_m):
+                reached += 1
+            within_kin = kin
         if done_at is None and ref_clock >= ref_end and reached == K:
             near = norm3(x - final) <= CYCLE_TOLERANCE_M
             if near and norm3(xd) <= CYCLE_SPEED_M_S:

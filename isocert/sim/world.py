@@ -118,8 +118,9 @@ class PyBulletWorld:
         self._dt = float(dt)
         self._n = robot.n
         # The joint positions the world was last given or reached (None: unknown), so that
-        # the per-step logger need not ask PyBullet for its joint states.
-        self._held_q: FloatArray | None = None
+        # the per-step logger need not ask PyBullet for its joint states; as a list of
+        # floats, which compares as np.array_equal does (NaN unequal) at a tenth of its cost.
+        self._held_q: list[float] | None = None
         self._cid: int | None = int(pb.connect(pb.DIRECT))
         if self._cid < 0:
             self._cid = None
@@ -305,25 +306,27 @@ class PyBulletWorld:
             targetVelocities=[[float(v)] for v in qd],
             physicsClientId=self.client_id,
         )
-        self._held_q = qv.copy()
+        self._held_q = qv.tolist()
 
     def set_configuration_unchecked(self, q: FloatArray) -> None:
         """``set_configuration(q)`` (qdot = 0) for a q (n,) rad the caller has checked."""
         self._held_q = None
+        values = q.tolist()
         pb.resetJointStatesMultiDof(
             self._body,
             self._joint_list,
-            targetValues=q.reshape(-1, 1).tolist(),
+            targetValues=[[v] for v in values],
             targetVelocities=self._zero_velocities,
             physicsClientId=self._cid,
         )
-        self._held_q = q.copy()
+        self._held_q = values
 
     def holds(self, q: FloatArray) -> bool:
         """True when the actuated joints are known to be at q (n,) rad: the world was last
         reset to q or stepped to it (what ``np.array_equal(state().q, q)`` says, without a
         PyBullet call)."""
-        return self._held_q is not None and np.array_equal(self._held_q, q)
+        held = self._held_q
+        return held is not None and q.ndim == 1 and q.tolist() == held
 
     def state(self) -> JointState:
         """The actuated joints' positions, velocities and last motor torques."""
@@ -378,22 +381,27 @@ class PyBulletWorld:
         (sphere toward link; 0 where farther), from one query out to ``query_distance``
         (>= max_distance). Returns the smallest distance found, ``query_distance`` if none:
         every link is at least that far. No argument checks (callers check once)."""
-        out.fill(max_distance)
-        normals.fill(0.0)
         nearest = query_distance
         # each point: linkIndexA is field 3 (-1 = base), contactNormalOnB field 7 (from the
-        # sphere toward the robot), contactDistance field 8
+        # sphere toward the robot), contactDistance field 8; per link the first nearest
+        # point counts (kept in Python lists, written to the arrays once)
         points = pb.getClosestPoints(
             self._body, self._spheres[region], query_distance, physicsClientId=self._cid
         )
+        best = [max_distance] * out.shape[0]
+        normal: dict[int, tuple[float, float, float]] = {}
         for p in points:
             dist = p[8]
             if dist < nearest:
                 nearest = dist
             col = p[3] + 1
-            if dist < out[col]:
-                out[col] = dist
-                normals[col] = p[7]
+            if dist < best[col]:
+                best[col] = dist
+                normal[col] = p[7]
+        out[:] = best
+        normals.fill(0.0)
+        for col, n in normal.items():
+            normals[col] = n
         return float(nearest)
 
     def drive(self, target_velocity: ArrayLike) -> JointState:
@@ -414,7 +422,7 @@ class PyBulletWorld:
         self._held_q = None
         pb.stepSimulation(physicsClientId=cid)
         after = self.state()
-        self._held_q = np.array(after.q)
+        self._held_q = after.q.tolist()
         return after
 
 
