@@ -17,7 +17,6 @@ import numpy as np
 from isocert import __version__
 from isocert.errors import ModelError
 from isocert.evidence.checks import (
-    CONTROL_POINT,
     Contact,
     GapOverlap,
     Invariance,
@@ -33,11 +32,10 @@ from isocert.evidence.checks import (
     safe_set_violations,
     sensing_bound_check,
     task_progress,
-    with_shares,
 )
-from isocert.evidence.verdict import energy_ratio
 from isocert.human import HumanSamples
 from isocert.jobs.preflight import preflight
+from isocert.jobs.simulate_eval import attribute_point, outcome_of, pair_masses, region_of_pair
 from isocert.jobs.simulate_files import (
     approach_components,
     cell_summary,
@@ -47,13 +45,16 @@ from isocert.jobs.simulate_files import (
 from isocert.jobs.simulate_pool import ProgressFn, resolve_workers, run_all
 from isocert.jobs.simulate_prefetch import Prefetch, hint_name, save_hint
 from isocert.jobs.simulate_share import Acquired, RunSetup, keep_coverings, warm_up
-from isocert.methods import Outcome, takes_gamma
+from isocert.methods import Method, takes_gamma
+from isocert.methods.ssm import Ssm
 from isocert.model.build import Cell
 from isocert.safety.covering import CoveringCache, Key
+from isocert.sim.control import Reference
 from isocert.sim.loop import (
     CYCLE_SPEED_M_S,
     CYCLE_TOLERANCE_M,
     GEOM_SERIES_PREFIX,
+    SETTLE_S,
     HumanTrack,
     Plant,
     RunLog,
@@ -75,8 +76,6 @@ __all__ = [
 ]
 
 RESULTS_VERSION = 1
-#: Joint speeds below this count as "the robot was at rest" in a run's sentence [rad/s].
-REST_RAD_S = 1e-3
 
 
 @dataclass(frozen=True)
@@ -275,7 +274,7 @@ def simulate_cell(
         order, bound = [r.id for r in cell.regions], cell.spec.human.sensing.bound
         track = human_track(truth, seen, order, bound=bound)
         setup = RunSetup(
-            cell, rp, tuple(runs), configured, track, truth, _pair_masses(cell), solver,
+            cell, rp, tuple(runs), configured, track, truth, pair_masses(cell), solver,
             plant_factory, prepare_files,
         )  # fmt: skip
         warm_built = warm_up(setup) if n > 1 else {}
@@ -286,9 +285,11 @@ def simulate_cell(
             ahead.stop()
         raise
     known = set(cache.held_keys())
+    costs = [expected_cost(configured[name], rp.reference, track.steps, rp.dt) for name, _ in runs]
     done = run_all(
         setup, len(runs), _one_run, workers=n, total_steps=track.steps,
         on_progress=on_progress, labels=[_label(name, g) for name, g in runs],
+        expected_cost=costs,
     )  # fmt: skip
     builds, build_s = cache.builds, cache.build_seconds  # in this process (serial: all)
     if n > 1:
@@ -332,6 +333,20 @@ def sensing_bound_record(
     }
 
 
+def expected_cost(method: Method, reference: Reference, horizon_steps: int, dt: float) -> float:
+    """A run's expected work, for the order in which a pool starts the runs: its steps (the
+    whole horizon for SSM, which holds the robot while a person is inside S_p even at rest,
+    as beside the paper cell's path; else the planned duration and the settling time), twice
+    over with the filter's rows (measured on the paper cell: 107-150 us a step unfiltered,
+    150-290 us filtered)."""
+    if isinstance(method, Ssm):
+        steps = float(horizon_steps)
+    else:
+        planned = method.planned_duration_s(reference) + SETTLE_S
+        steps = min(float(horizon_steps), planned / dt)
+    return steps * (2.0 if method.filtered else 1.0)
+
+
 def _label(name: str, gamma: float | None) -> str:
     return name if gamma is None else f"{name}_gamma{gamma:g}"
 
@@ -365,7 +380,7 @@ def _one_run(
         cell, label, name, gamma, log, safety, s.mu, rp.nominal_path, wall, scale, rp.targets,
         s.truth,
     )  # fmt: skip
-    sentence = method.explain(_outcome(cell, result, rp.frame_ids, track))
+    sentence = method.explain(outcome_of(cell, result, rp.frame_ids, track))
     result = replace(
         result,
         outcome=sentence,
@@ -380,52 +395,6 @@ def _one_run(
         if k not in before
     )
     return result, added, tuple(rp.cache.used)
-
-
-def _outcome(cell: Cell, r: RunResult, frame_ids: tuple[int, ...], track: HumanTrack) -> Outcome:
-    """The facts of a run's sentence: the worst contact of the worst region (point model or
-    robot link), with the robot's and the person's speed toward each other at it."""
-    ratios = [energy_ratio(g.worst_contact_energy_J, g.e_max_J) for g in r.regions]
-    strictest = min(cell.regions, key=lambda g: g.limits.v_pfl_m_s)
-    touched = [i for i, g in enumerate(r.regions) if g.contacts > 0]
-    if not touched:
-        return Outcome(
-            r.cycle_time_s, 0.0, None, 0.0, None, None, strictest.limits.v_pfl_m_s, r.log
-        )
-    worst = max(touched, key=lambda i: (ratios[i], r.regions[i].worst_contact_energy_J))
-    region = r.regions[worst]
-    mine = [c for c in r.contacts if c.region == region.id]
-    c = max(mine, key=lambda c: (c.energy_J, c.speed_m_s))
-    geometric_only = not any(x.kind == CONTROL_POINT for x in mine)
-    k = int(np.searchsorted(r.log.t, c.start_s))
-    near = r.log.qdot[max(k - 1, 0) : k + 1]
-    at_rest = bool(near.size) and float(np.abs(near).max()) < REST_RAD_S
-    longest = max((x.duration_s for x in r.contacts), default=0.0)
-    sustained = sum(x.sustained for x in r.contacts)
-    return Outcome(
-        r.cycle_time_s,
-        ratios[worst],
-        region.id,
-        region.max_contact_speed_m_s,
-        c.robot_speed_m_s,
-        c.person_speed_m_s,
-        region.v_pfl_m_s,
-        r.log,
-        longest,
-        int(sustained),
-        geometric_only,
-        at_rest,
-    )
-
-
-def _pair_masses(cell: Cell) -> np.ndarray:
-    """(P,) kg: the reduced mass of each pair's body region."""
-    return np.array([cell.regions[r].limits.reduced_mass_kg for r in _region_of_pair(cell)])
-
-
-def _region_of_pair(cell: Cell) -> list[int]:
-    R = len(cell.regions)
-    return [r for _ in cell.control_points for r in range(R)]
 
 
 def _evaluate(
@@ -443,11 +412,11 @@ def _evaluate(
     human: HumanSamples,
 ) -> RunResult:
     outside, margin, active = safe_set_violations(log, safety)
-    pair_region = _region_of_pair(cell)
+    pair_region = region_of_pair(cell)
     pair_regions = tuple(cell.regions[r].id for r in pair_region)
     pair_points = tuple(c.frame for c in cell.control_points for _ in cell.regions)
     events = [
-        _attribute_point(cell, c, log, human, float(mu[c.pair]))
+        attribute_point(cell, c, log, human, float(mu[c.pair]))
         for c in contacts(log, mu, pair_regions, pair_points)
     ]
     geometric = {
@@ -498,25 +467,3 @@ def _evaluate(
         progress=task_progress(log.x_task, targets),
         gaps_in_active_window=gaps_in_window(human, log.t, log.active),
     )
-
-
-def _attribute_point(
-    cell: Cell, c: Contact, log: RunLog, human: HumanSamples, mu: float
-) -> Contact:
-    """The robot's and the person's components along the line of centres at the impact:
-    robot -u . v_e, person u . v_h, with u from the person's centre to the control point."""
-    if len(log.t) == 0:
-        return c
-    k = min(int(np.searchsorted(log.t, c.impact_s)), len(log.t) - 1)
-    R = len(cell.regions)
-    point, region = cell.control_points[c.pair // R], cell.regions[c.pair % R]
-    kin = cell.robot.point_kinematics(log.q[k], log.qdot[k], [point.frame_id])
-    h = human.names.index(region.id)
-    dx = kin.position[0] - human.position[k, h]
-    rho = float(np.linalg.norm(dx))
-    if rho < 1e-9:
-        return c
-    u = dx / rho
-    robot = -float(np.dot(u, kin.velocity[0]))
-    person = float(np.dot(u, human.velocity[k, h]))
-    return with_shares(c, robot, person, mu)
