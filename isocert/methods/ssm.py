@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from isocert.methods.base import (
     FloatArray,
@@ -322,6 +323,7 @@ class _SsmRun:
         self._t_s_log = np.zeros(steps)
         self._stop = False
         self._v_h: FloatArray | None = None  # the ISO constant per pair, read-only
+        self._identity: bool | None = None  # pair p is control point p
         self._t_s_bits, self._t_s_now = b"", 0.0  # T_s at the last qdot seen
         self._held: tuple[RefState, RefState] | None = None  # (r, r paused) of the last stop
         self._stop_bits, self._stop_qddot = b"", np.zeros(0)  # the last proportional stop
@@ -339,6 +341,12 @@ class _SsmRun:
         if bits != self._t_s_bits:
             self._t_s_bits, self._t_s_now = bits, stopping_time(qdot, self._qddot_max)
         return self._t_s_now
+
+    def _points_are_pairs(self, pi: NDArray[np.intp]) -> bool:
+        """True when pair p is control point p (one region), checked once per run."""
+        if self._identity is None:
+            self._identity = bool(np.array_equal(pi, np.arange(pi.shape[0])))
+        return self._identity
 
     def _iso_v_h(self, d: FloatArray) -> FloatArray:
         v_h = self._v_h
@@ -359,7 +367,10 @@ class _SsmRun:
         )[0]
         u, d = geo.u_s, geo.d  # (P, 3) human -> robot, (P,) m
         pi, ri = safety.pairs.point_index, safety.pairs.region_index
-        v_r = np.maximum(-np.einsum("pi,pi->p", u, step.kin.velocity[pi]), 0.0)
+        velocity = step.kin.velocity
+        if not (velocity.shape[0] == pi.shape[0] and self._points_are_pairs(pi)):
+            velocity = velocity[pi]  # (P, 3); else already: pair p is point p
+        v_r = np.maximum(-np.einsum("pi,pi->p", u, velocity), 0.0)
         if p.human_speed == "iso":
             v_h = self._iso_v_h(d)
         else:

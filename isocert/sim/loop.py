@@ -184,8 +184,10 @@ def run(
     distances at the executed configuration; ``progress(k)`` is called every 100 steps.
 
     Work not repeated (each the same numbers as computing it again): the kinematics of a
-    step whose (q, qdot) are bit for bit the last step's (a robot held at rest), and the
-    nominal reference after ``reference.duration_s``, where it rests for good."""
+    step whose (q, qdot) are bit for bit the last step's (a robot held at rest), the PD's
+    acceleration and the waypoint test for the same kinematics and reference, the sensing
+    bound when its row is the last one, and the nominal reference after
+    ``reference.duration_s``, where it rests for good."""
     robot, dt = spec.robot, spec.dt
     T = min(spec.horizon_steps, human.steps)
     n, P = robot.n, len(safety.pairs.radius)
@@ -227,6 +229,7 @@ def run(
     pd_ref: RefState | None = None
     xdd_des = np.zeros(3)
     within_kin: PointKinematics | None = None  # the kinematics of the last target check
+    bound_bits: bytes | None = None  # the sensing bound the filter was last given
     rest_position: FloatArray | None = None  # x_nominal once the reference rests for good
     for k in range(T):
         t = k * dt
@@ -242,7 +245,10 @@ def run(
             xdd_des.setflags(write=False)
             pd_kin, pd_ref = kin, ref
         if bound is not None:
-            safety.set_sensing_bound_checked(bound[k])
+            row = bound[k]
+            if row.tobytes() != bound_bits:  # else the filter holds this bound already
+                safety.set_sensing_bound_checked(row)
+                bound_bits = row.tobytes()
         result = safety.step(kin, q, qdot, task_point, xdd_des, seen_p[k], seen_v[k], seen_a[k])
         qddot, stop = method.command(state, result.qddot)
         if P and ideal and result.d.shape[0] == P:  # the controller saw the truth
