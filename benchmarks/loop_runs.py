@@ -1,7 +1,6 @@
 """The paper cell's five runs, this tree against an older one: CPU seconds per run of the
 control loop (``loop.run``) and of the whole worker task (``simulate._one_run``: the loop, the
-checks, the sentence and the timeseries.csv text), and the pool's wall time with the runs
-handed out in run order against longest expected first. Prints JSON.
+checks, the sentence and the timeseries.csv text). Prints JSON.
 
 The old code is a source tree of an earlier commit, e.g. main before the loop's work:
 
@@ -31,8 +30,8 @@ REPO = Path(__file__).resolve().parents[1]
 CELL = REPO / "cells" / "ur5_paper.yaml"
 
 
-def _child(plant: str, repeat: int, pool: bool) -> dict[str, Any]:
-    """In a fresh process of one tree: the least CPU seconds per run (or the pool's wall)."""
+def _child(plant: str, repeat: int) -> dict[str, Any]:
+    """In a fresh process of one tree: the least CPU seconds per run."""
     import isocert.jobs.simulate as js
     import isocert.sim.world_log as wl
     from isocert.model.build import load_cell
@@ -42,8 +41,6 @@ def _child(plant: str, repeat: int, pool: bool) -> dict[str, Any]:
     tune_malloc()
     cell = load_cell(CELL)
     factory = (lambda c: KinematicPlant(c.spec.controller.dt)) if plant == "kinematic" else None
-    if pool:
-        return _pool(js, cell, factory, repeat)
     best: dict[str, dict[str, float]] = {}
     loop_cpu: list[float] = []
     one, run_js = js._one_run, js.run  # world_log.run is the same function
@@ -73,30 +70,7 @@ def _child(plant: str, repeat: int, pool: bool) -> dict[str, Any]:
     return best
 
 
-def _pool(js: Any, cell: Any, factory: Any, repeat: int) -> dict[str, Any]:
-    """Wall seconds of ``run_all`` with 2 workers: run order against longest first."""
-    walls: dict[str, list[float]] = {"run_order": [], "longest_first": []}
-    real, run_all = js.expected_cost, js.run_all
-    last: list[float] = []
-
-    def timed(*a: Any, **k: Any) -> Any:
-        t0 = time.perf_counter()
-        out = run_all(*a, **k)
-        last.append(time.perf_counter() - t0)
-        return out
-
-    js.run_all = timed
-    js.simulate_cell(cell, gammas=[1.0, 15.0], plant_factory=factory, workers=2)  # warm
-    for k in range(repeat):
-        ways = [("run_order", lambda *a: 1.0), ("longest_first", real)]
-        for way, cost in ways if k % 2 == 0 else reversed(ways):
-            js.expected_cost = cost
-            js.simulate_cell(cell, gammas=[1.0, 15.0], plant_factory=factory, workers=2)
-            walls[way].append(last.pop())
-    return walls
-
-
-def _spawn(tree: Path | None, plant: str, repeat: int, pool: bool) -> Any:
+def _spawn(tree: Path | None, plant: str, repeat: int) -> Any:
     """Run ``_child`` in a fresh interpreter importing ``tree`` (None: this tree)."""
     prelude = ""
     if tree is not None:  # the old tree ahead of the installed (editable) package
@@ -107,7 +81,7 @@ def _spawn(tree: Path | None, plant: str, repeat: int, pool: bool) -> Any:
         )
     code = (
         f"{prelude}import json, runpy; m = runpy.run_path({str(Path(__file__))!r}); "
-        f"print(json.dumps(m['_child']({plant!r}, {repeat}, {pool})))"
+        f"print(json.dumps(m['_child']({plant!r}, {repeat})))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=False
@@ -128,7 +102,7 @@ def main() -> None:
     for k in range(a.rounds):
         ways: list[tuple[str, Path | None]] = [("old", a.old), ("new", None)]
         for way, tree in ways if k % 2 == 0 else reversed(ways):
-            rows[way].append(_spawn(tree, a.plant, a.repeat, pool=False))
+            rows[way].append(_spawn(tree, a.plant, a.repeat))
     runs: dict[str, Any] = {}
     for name in rows["new"][0]:
         entry: dict[str, Any] = {"steps": int(rows["new"][0][name]["steps"])}
@@ -142,7 +116,6 @@ def main() -> None:
                 "new": round(new / entry["steps"] * 1e6, 1),
             }
         runs[name] = entry
-    pool = _spawn(None, a.plant, max(a.rounds, 2), pool=True)
     print(
         json.dumps(
             {
@@ -152,13 +125,6 @@ def main() -> None:
                 "rounds": a.rounds,
                 "load_average_1_5_15": [round(x, 2) for x in os.getloadavg()],
                 "runs": runs,
-                "pool_wall_s_2_workers": {
-                    k: {"min": round(min(v), 3), "all": [round(x, 3) for x in v]}
-                    for k, v in pool.items()
-                },
-                "pool_run_order_over_longest_first": round(
-                    min(pool["run_order"]) / min(pool["longest_first"]), 3
-                ),
             },
             indent=2,
         )

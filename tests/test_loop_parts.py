@@ -1,7 +1,7 @@
 """The per-step parts the loop, the methods and the files do with fewer Python calls, each
 against the straightforward code it replaced, bit for bit, on random and edge inputs:
 the CSV rows, SSM's separation test, the nominal PD, the reference memo, the world's
-held configuration, and the pool's order."""
+held configuration."""
 
 from __future__ import annotations
 
@@ -13,14 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isocert.jobs.simulate import expected_cost, planned_runs
 from isocert.jobs.simulate_files import csv_rows
-from isocert.jobs.simulate_pool import longest_first
 from isocert.methods.base import Sampler
 from isocert.methods.ssm import SMALL_P, separation_check, separation_check_numpy
-from isocert.model.build import load_cell
 from isocert.sim.control import RefState, cartesian_trajectory, nominal_acceleration
-from isocert.sim.plan import RunPlan
 
 REPO = Path(__file__).resolve().parents[1]
 SPECIAL = [0.0, -0.0, math.nan, math.inf, -math.inf, 1e-300, 5e-324, 1e22, 0.1, -1.5, 123456.789]
@@ -123,20 +119,3 @@ def test_sampler_repeats_only_the_same_time() -> None:
     assert sample(0.0) is not sample(-0.0)  # 0.0 == -0.0, but not the same argument
     for t in np.linspace(-0.5, 2.0, 50):
         assert sample(float(t)).position.tobytes() == traj.sample(float(t)).position.tobytes()
-
-
-def test_the_pool_starts_the_longest_expected_run_first() -> None:
-    assert longest_first([1.0, 3.0, 2.0, 3.0]) == [1, 3, 2, 0]
-    assert longest_first([]) == []
-    cell = load_cell(REPO / "cells" / "ur5_paper.yaml")
-    rp = RunPlan.from_cell(cell)
-    runs = planned_runs(cell, [1.0, 15.0])
-    methods = {name: rp.method(name) for name, _ in runs}
-    steps = round(rp.horizon_s(methods.values()) / rp.dt)
-    costs = [expected_cost(methods[name], rp.reference, steps, rp.dt) for name, _ in runs]
-    # SSM may be held the whole horizon; the filtered runs next; nominal, the shortest, last
-    assert [runs[i] for i in longest_first(costs)] == [
-        ("ssm", None), ("zcbf", 1.0), ("zcbf", 15.0), ("pfl_conservative", None),
-        ("nominal", None),
-    ]  # fmt: skip
-    assert costs[2] == steps

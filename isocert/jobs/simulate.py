@@ -45,16 +45,13 @@ from isocert.jobs.simulate_files import (
 from isocert.jobs.simulate_pool import ProgressFn, resolve_workers, run_all
 from isocert.jobs.simulate_prefetch import Prefetch, hint_name, save_hint
 from isocert.jobs.simulate_share import Acquired, RunSetup, keep_coverings, warm_up
-from isocert.methods import Method, takes_gamma
-from isocert.methods.ssm import Ssm
+from isocert.methods import takes_gamma
 from isocert.model.build import Cell
 from isocert.safety.covering import CoveringCache, Key
-from isocert.sim.control import Reference
 from isocert.sim.loop import (
     CYCLE_SPEED_M_S,
     CYCLE_TOLERANCE_M,
     GEOM_SERIES_PREFIX,
-    SETTLE_S,
     HumanTrack,
     Plant,
     RunLog,
@@ -285,11 +282,9 @@ def simulate_cell(
             ahead.stop()
         raise
     known = set(cache.held_keys())
-    costs = [expected_cost(configured[name], rp.reference, track.steps, rp.dt) for name, _ in runs]
     done = run_all(
         setup, len(runs), _one_run, workers=n, total_steps=track.steps,
         on_progress=on_progress, labels=[_label(name, g) for name, g in runs],
-        expected_cost=costs,
     )  # fmt: skip
     builds, build_s = cache.builds, cache.build_seconds  # in this process (serial: all)
     if n > 1:
@@ -331,20 +326,6 @@ def sensing_bound_record(
         "max_acceleration_m_s2": human_acceleration_bound(cell),
         "max_speed_m_s": float(cell.spec.human.max_speed),
     }
-
-
-def expected_cost(method: Method, reference: Reference, horizon_steps: int, dt: float) -> float:
-    """A run's expected work, for the order in which a pool starts the runs: its steps (the
-    whole horizon for SSM, which holds the robot while a person is inside S_p even at rest,
-    as beside the paper cell's path; else the planned duration and the settling time), twice
-    over with the filter's rows (measured on the paper cell: 107-150 us a step unfiltered,
-    150-290 us filtered)."""
-    if isinstance(method, Ssm):
-        steps = float(horizon_steps)
-    else:
-        planned = method.planned_duration_s(reference) + SETTLE_S
-        steps = min(float(horizon_steps), planned / dt)
-    return steps * (2.0 if method.filtered else 1.0)
 
 
 def _label(name: str, gamma: float | None) -> str:

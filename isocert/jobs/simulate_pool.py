@@ -87,25 +87,14 @@ def run_all(
     total_steps: int,
     on_progress: ProgressFn | None = None,
     labels: Sequence[str] = (),
-    expected_cost: Sequence[float] = (),
 ) -> list[R]:
     """``[one(setup, i, progress) for i in range(count)]``, on ``workers`` processes.
 
     ``total_steps`` is what ``on_progress`` reports as each run's total (a run that ends
-    early is reported complete when it ends); ``labels`` name the runs in errors. In a
-    pool the runs are handed out in ``longest_first(expected_cost)`` order (the results
-    keep run order)."""
+    early is reported complete when it ends); ``labels`` name the runs in errors."""
     if workers <= 1 or count <= 1:
         return [_in_process(setup, i, one, total_steps, on_progress) for i in range(count)]
-    order = longest_first(expected_cost) if len(expected_cost) == count else list(range(count))
-    return _in_pool(setup, count, one, workers, total_steps, on_progress, labels, order)
-
-
-def longest_first(expected_cost: Sequence[float]) -> list[int]:
-    """Run indices by expected cost, the largest first, ties in run order: with more runs
-    than workers, the longest run starts at once instead of after a short one, which
-    shortens the pool's wall time (the longest-processing-time rule)."""
-    return sorted(range(len(expected_cost)), key=lambda i: (-expected_cost[i], i))
+    return _in_pool(setup, count, one, workers, total_steps, on_progress, labels)
 
 
 def _in_process(
@@ -146,7 +135,6 @@ def _in_pool(
     total: int,
     on_progress: ProgressFn | None,
     labels: Sequence[str],
-    order: Sequence[int],
 ) -> list[R]:
     global _JOB
     context = multiprocessing.get_context("fork")
@@ -164,7 +152,7 @@ def _in_pool(
         # (measured: a third of the workers' page faults, 46k -> 15k, on the paper cell).
         gc.freeze()
         try:
-            futures: dict[Future[Any], int] = {pool.submit(_task, i): i for i in order}
+            futures: dict[Future[Any], int] = {pool.submit(_task, i): i for i in range(count)}
         finally:
             gc.unfreeze()
         pending = set(futures)
