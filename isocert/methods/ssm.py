@@ -48,11 +48,13 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from isocert.methods.base import (
     FloatArray,
     MethodRun,
     Outcome,
+    Sampler,
     StepState,
     contact_clause,
     cycle_clause,
@@ -153,6 +155,42 @@ def protective_distance(
 ) -> FloatArray:
     """S_p = v_h (T_r + T_s) + v_r T_r + v_r T_s / 2 + (C + Z_d + Z_r) [m], elementwise."""
     return v_h * (t_r + t_s) + v_r * (t_r + 0.5 * t_s) + constant_m
+
+
+#: Up to this many pairs ``separation_check`` runs in Python floats (faster than NumPy's
+#: per-call overhead for a few elements; the same roundings, so the same numbers).
+SMALL_P = 8
+
+
+def separation_check(
+    d: FloatArray, v_h: FloatArray, v_r: FloatArray, t_r: float, t_s: float, constant_m: float
+) -> tuple[int, bool, float, float]:
+    """The protective stop's test over the pairs (P,): (the pair with the least margin
+    d - S_p, True if some pair has d < S_p, that pair's d [m] and S_p [m]); separations d,
+    human and robot speeds v_h, v_r (P,) m/s, times T_r, T_s s, C + Z_d + Z_r m. NumPy's
+    ``argmin`` answer, ties and NaN included."""
+    if d.shape[0] <= SMALL_P:
+        a, b = t_r + t_s, t_r + 0.5 * t_s  # as ``protective_distance`` groups them
+        dl = d.tolist()
+        s_p = [h * a + r * b + constant_m for h, r in zip(v_h.tolist(), v_r.tolist(), strict=True)]
+        margin = [x - y for x, y in zip(dl, s_p, strict=True)]
+        if margin and all(m == m for m in margin):  # no NaN: argmin is the first smallest
+            worst, low = 0, margin[0]
+            for i in range(1, len(margin)):
+                if margin[i] < low:
+                    worst, low = i, margin[i]
+            stop = any(x < y for x, y in zip(dl, s_p, strict=True))
+            return worst, stop, dl[worst], s_p[worst]
+    return separation_check_numpy(d, v_h, v_r, t_r, t_s, constant_m)
+
+
+def separation_check_numpy(
+    d: FloatArray, v_h: FloatArray, v_r: FloatArray, t_r: float, t_s: float, constant_m: float
+) -> tuple[int, bool, float, float]:
+    """``separation_check`` in NumPy (the reference; more than ``SMALL_P`` pairs)."""
+    s_p = protective_distance(v_h, v_r, t_r, t_s, constant_m)
+    worst = int((d - s_p).argmin())
+    return worst, bool((d < s_p).any()), float(d[worst]), float(s_p[worst])
 
 
 def speed_fraction(
@@ -269,8 +307,13 @@ class Ssm:
 
 
 class _SsmRun:
+    """One SSM run. Work not repeated while the robot holds still (each the same numbers as
+    computing it again): the reference at a held clock, T_s at the last step's qdot bits,
+    the proportional stop at the last step's (q, qdot) bits, the constant v_h."""
+
     def __init__(self, method: Ssm, reference: Reference, steps: int) -> None:
         self._m, self._p, self._reference = method, method.params, reference
+        self._sample = Sampler(reference)
         # the per-run constants, computed once (the same sums as the properties)
         self._t_r, self._c = method.params.t_r, method.params.constant_m
         self._qddot_max = method.params.qddot_max
@@ -279,15 +322,43 @@ class _SsmRun:
         self._s_p = np.zeros(steps)
         self._t_s_log = np.zeros(steps)
         self._stop = False
+        self._v_h: FloatArray | None = None  # the ISO constant per pair, read-only
+        self._identity: bool | None = None  # pair p is control point p
+        self._t_s_bits, self._t_s_now = b"", 0.0  # T_s at the last qdot seen
+        self._held: tuple[RefState, RefState] | None = None  # (r, r paused) of the last stop
+        self._stop_bits, self._stop_qddot = b"", np.zeros(0)  # the last proportional stop
 
     def _t_s(self, qdot: FloatArray) -> float:
         """``SsmParameters.stopping_time`` [s] with this run's constants."""
         t_s = self._p.stopping_time_s
         return t_s if t_s is not None else stopping_time(qdot, self._qddot_max)
 
+    def _t_s_state(self, qdot: FloatArray) -> float:
+        """``_t_s`` of the robot's own qdot, kept for the next step at the same bits."""
+        if self._p.stopping_time_s is not None:
+            return self._p.stopping_time_s
+        bits = qdot.tobytes()
+        if bits != self._t_s_bits:
+            self._t_s_bits, self._t_s_now = bits, stopping_time(qdot, self._qddot_max)
+        return self._t_s_now
+
+    def _points_are_pairs(self, pi: NDArray[np.intp]) -> bool:
+        """True when pair p is control point p (one region), checked once per run."""
+        if self._identity is None:
+            self._identity = bool(np.array_equal(pi, np.arange(pi.shape[0])))
+        return self._identity
+
+    def _iso_v_h(self, d: FloatArray) -> FloatArray:
+        v_h = self._v_h
+        if v_h is None or v_h.shape != d.shape:
+            v_h = np.full(d.shape, self._p.v_h_m_s)
+            v_h.setflags(write=False)
+            self._v_h = v_h
+        return v_h
+
     def reference(self, step: StepState) -> tuple[RefState, float]:
         p, safety, k = self._p, step.safety, step.k
-        r = self._reference.sample(step.clock)
+        r = self._sample(step.clock)
         self._stop = False
         if safety.pairs.radius.size == 0:
             return r, 1.0
@@ -296,16 +367,17 @@ class _SsmRun:
         )[0]
         u, d = geo.u_s, geo.d  # (P, 3) human -> robot, (P,) m
         pi, ri = safety.pairs.point_index, safety.pairs.region_index
-        v_r = np.maximum(-np.einsum("pi,pi->p", u, step.kin.velocity[pi]), 0.0)
+        velocity = step.kin.velocity
+        if not (velocity.shape[0] == pi.shape[0] and self._points_are_pairs(pi)):
+            velocity = velocity[pi]  # (P, 3); else already: pair p is point p
+        v_r = np.maximum(-np.einsum("pi,pi->p", u, velocity), 0.0)
         if p.human_speed == "iso":
-            v_h = np.full(d.shape, p.v_h_m_s)
+            v_h = self._iso_v_h(d)
         else:
             seen = step.human.seen_velocity[k][ri]
             v_h = np.maximum(np.einsum("pi,pi->p", u, seen), 0.0)
-        t_s = self._t_s(step.qdot)
-        s_p = protective_distance(v_h, v_r, self._t_r, t_s, self._c)
-        worst = int((d - s_p).argmin())
-        stop = bool((d < s_p).any())
+        t_s = self._t_s_state(step.qdot)
+        _, stop, sep, s_p = separation_check(d, v_h, v_r, self._t_r, t_s, self._c)
         rate = 0.0 if stop else 1.0
         if self._m.scaling and not stop:
             jac = step.kin.jacobian[step.task_point]  # (3, n)
@@ -317,20 +389,31 @@ class _SsmRun:
                 stopping_scales=p.stopping_time_s is None,
             )  # fmt: skip
         if k < self._rate.shape[0]:
-            self._rate[k], self._sep[k], self._s_p[k], self._t_s_log[k] = (
-                rate, float(d[worst]), float(s_p[worst]), t_s,
-            )  # fmt: skip
+            self._rate[k], self._sep[k], self._s_p[k], self._t_s_log[k] = rate, sep, s_p, t_s
         self._stop = stop
         if rate == 1.0:
             return r, 1.0
-        return RefState(r.position, r.velocity * rate, r.acceleration * rate * rate), rate
+        if not stop:
+            return RefState(r.position, r.velocity * rate, r.acceleration * rate * rate), rate
+        held = self._held
+        if held is not None and held[0] is r:
+            return held[1], rate  # the same reference, paused again
+        played = RefState(r.position, r.velocity * rate, r.acceleration * rate * rate)
+        self._held = (r, played)
+        return played, rate
 
     def command(self, step: StepState, qddot: FloatArray) -> tuple[FloatArray, bool]:
         if not self._stop:
             return qddot, False
-        t_s = max(self._t_s(step.qdot), step.dt)
+        bits = step.q.tobytes() + step.qdot.tobytes()
+        if bits == self._stop_bits:
+            return self._stop_qddot, True
+        t_s = max(self._t_s_state(step.qdot), step.dt)
         lb, ub = step.safety.boxes(step.q, step.qdot)
-        return np.minimum(np.maximum(-step.qdot / t_s, lb), ub), True
+        out = np.minimum(np.maximum(-step.qdot / t_s, lb), ub)
+        out.setflags(write=False)
+        self._stop_bits, self._stop_qddot = bits, out
+        return out, True
 
     def series(self, steps: int) -> dict[str, FloatArray]:
         return {
