@@ -484,3 +484,43 @@ def test_a_bad_sensing_bound_is_refused_once_before_the_run(
     np.testing.assert_array_equal(
         safety.control_radius, safety.pairs.radius + 0.01 * np.ones_like(safety.pairs.radius)
     )
+
+
+def test_the_methods_reference_sees_this_steps_sensing_bound(
+    small_cell: Cell, paper_run: tuple[RunSpec, HumanTrack, CoveringCache]
+) -> None:
+    """SSM's separation uses the filter's radii in ``reference``: they must already hold
+    step k's widening there (they held step k - 1's before)."""
+    spec, track, cache = paper_run
+    T, R = track.steps, track.true_position.shape[1]
+    bound = np.tile((np.arange(T) % 7 * 0.002)[:, None], (1, R))  # changes every step
+    seen: list[np.ndarray] = []
+
+    class Recording:
+        def __init__(self, inner: Any) -> None:
+            self.inner = inner
+
+        def __getattr__(self, name: str) -> Any:
+            return getattr(self.inner, name)
+
+        def reference(self, state: Any) -> Any:
+            seen.append(state.safety.control_radius.copy())
+            return self.inner.reference(state)
+
+    class Method:
+        def __init__(self, inner: Any) -> None:
+            self.inner = inner
+
+        def __getattr__(self, name: str) -> Any:
+            return getattr(self.inner, name)
+
+        def start(self, *args: Any) -> Recording:
+            return Recording(self.inner.start(*args))
+
+    safety = make_filter(small_cell, 15.0, enabled=True, solver="daqp", cache=cache)
+    base = safety.pairs.radius.copy()
+    traced = dataclasses.replace(spec, method=Method(spec.method))
+    log = run(traced, safety, dataclasses.replace(track, seen_bound=bound), KinematicPlant(DT))
+    assert len(seen) == log.steps > 10
+    for k, radius in enumerate(seen):
+        np.testing.assert_array_equal(radius, base + bound[k, safety.pairs.region_index])

@@ -238,17 +238,17 @@ def run(
             kin = robot.point_kinematics(q, qdot, frame_ids)
             kin_q, kin_qdot = q_bits, qdot_bits
         x, xd = kin.position[task_point], kin.velocity[task_point]
+        if bound is not None:  # before the method's reference: SSM's distances use it too
+            row = bound[k]
+            if row.tobytes() != bound_bits:  # else the filter holds this bound already
+                safety.set_sensing_bound_checked(row)
+                bound_bits = row.tobytes()
         state = StepState(k, dt, ref_clock, kin, task_point, q, qdot, human, safety)
         ref, rate = method.reference(state)
         if kin is not pd_kin or ref is not pd_ref:  # else the same (immutable) inputs
             xdd_des = nominal_acceleration(x, xd, ref, spec.kp, spec.kd)
             xdd_des.setflags(write=False)
             pd_kin, pd_ref = kin, ref
-        if bound is not None:
-            row = bound[k]
-            if row.tobytes() != bound_bits:  # else the filter holds this bound already
-                safety.set_sensing_bound_checked(row)
-                bound_bits = row.tobytes()
         result = safety.step(kin, q, qdot, task_point, xdd_des, seen_p[k], seen_v[k], seen_a[k])
         qddot, stop = method.command(state, result.qddot)
         if P and ideal and result.d.shape[0] == P:  # the controller saw the truth
