@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from test_cell import BUNDLED, bundled, write_cell
 
@@ -12,6 +13,7 @@ from isocert.human.motion import control_times
 from isocert.jobs.preflight import MAX_STEPS_PER_RUN, estimated_log_bytes, preflight
 from isocert.jobs.simulate import simulate_cell
 from isocert.model.build import load_cell
+from isocert.sim.loop import KinematicPlant
 from isocert.sim.scenario import build_reference, task_frame_index
 
 
@@ -63,3 +65,19 @@ def test_memory_budget_counts_runs_and_pairs(tmp_path: Path) -> None:
         preflight(load_cell(write_cell(tmp_path, data)))
     assert info.value.key_path == "sim.duration"
     assert "GiB" in info.value.expected
+
+
+@pytest.mark.parametrize("name", ["ur5_paper.yaml", "ur5_paper_whole_body.yaml"])
+def test_the_log_estimate_covers_a_real_runs_arrays(name: str) -> None:
+    """The budget's per-run bytes are at least what a RunLog's arrays hold (and not far
+    above): a new logged field must be counted."""
+    cell = load_cell(BUNDLED.parent / name)
+    r = simulate_cell(
+        cell, duration_s=0.2, methods=["nominal"], workers=1,
+        plant_factory=lambda c: KinematicPlant(c.spec.controller.dt),
+    )  # fmt: skip
+    log = r.runs[0].log
+    arrays = [v for v in vars(log).values() if isinstance(v, np.ndarray) and v.dtype != object]
+    held = sum(a.nbytes for a in arrays)
+    per_run = estimated_log_bytes(cell, log.steps, 1) - estimated_log_bytes(cell, log.steps, 0)
+    assert held <= per_run <= 1.2 * held

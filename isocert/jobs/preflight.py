@@ -90,7 +90,8 @@ def check_steps(cell: Cell, horizon_s: float, duration_s: float | None, runs: in
 def estimated_log_bytes(cell: Cell, steps: int, runs: int) -> int:
     """Bytes of ``runs`` RunLogs of ``steps`` steps plus the human samples (float64)."""
     n, P, R = cell.robot.n, len(cell.pair_names), len(cell.regions)
-    per_run = 8 * (12 + 2 * n + 5 * P + 2 * R) + (P + 5) + 8  # floats, bools, reasons
+    K = len(cell.control_points)  # RunLog.point_position / point_velocity: (T, K, 3) each
+    per_run = 8 * (12 + 2 * n + 5 * P + 2 * R + 6 * K) + (P + 5) + 8  # floats, bools, reasons
     human = 8 * R * 3 * 6 + R  # true and estimated position, velocity, acceleration
     return steps * (runs * per_run + human)
 
