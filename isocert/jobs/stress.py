@@ -50,7 +50,7 @@ from isocert.evidence.stress_stats import violation_summary
 from isocert.jobs.stress_draw import START_CLEARANCE_M, draw_bound
 from isocert.jobs.stress_draw import draw_variants as draw_variants
 from isocert.jobs.stress_exec import DASK_WORKER_CONFIG as DASK_WORKER_CONFIG
-from isocert.jobs.stress_exec import run_dask, run_local
+from isocert.jobs.stress_exec import DaskTuning, run_dask, run_local
 from isocert.jobs.stress_output import QUANTILES as QUANTILES
 from isocert.jobs.stress_output import (
     _neg,
@@ -314,6 +314,7 @@ def stress(
     progress: ProgressFn | None = None,
     timeout_s: float | None = None,
     indices: Sequence[int] | None = None,
+    dask_tuning: DaskTuning | None = None,
     **draw: Any,
 ) -> StressResult:
     """Simulate ``samples`` randomised human motions against ``cell`` (module docstring).
@@ -329,6 +330,8 @@ def stress(
         timeout_s: give up (ModelError) when the samples are not all done by then.
         indices: run only these of the ``samples`` drawn (default all); a sample's draw does
             not depend on how many are drawn (``isocert.evidence.stress_stats.stress_until``).
+        dask_tuning: how executor ``dask`` batches the samples and starts a LocalCluster's
+            workers (default ``stress_exec.DaskTuning()``; the results do not depend on it).
         draw: other ``StressSettings`` fields (``recorded_fraction``, ``reaching_margin_m``,
             ``reaching_speed_m_s``, ``placement_spread_m``, ``yaw_deg``, ``time_scale``).
     """
@@ -368,7 +371,8 @@ def stress(
     if executor == "local":
         outcomes = run_local(run_job, jobs, workers, progress, timeout_s)
     elif executor == "dask":
-        outcomes = run_dask(run_job, jobs, workers, scheduler, progress, timeout_s)
+        tuning = dask_tuning or DaskTuning()
+        outcomes = run_dask(run_job, jobs, workers, scheduler, progress, timeout_s, tuning)
     else:
         raise ModelError(f"stress: executor {executor!r}; expected 'local' or 'dask'")
     wall = time.perf_counter() - t0

@@ -1,13 +1,17 @@
 """Executors of the stress test (``isocert.jobs.stress``): a local process pool and Dask.
 
-Both call ``fn(job)`` for every job in worker processes started by spawning, and return the
-outcomes in completion order (the caller sorts them by sample index)."""
+Both call ``fn(job)`` for every job in worker processes (the local pool spawns them, Dask's
+LocalCluster forks them from a fork server) and return the outcomes in completion order (the
+caller sorts them by sample index)."""
 
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from isocert.errors import ModelError
@@ -62,6 +66,73 @@ DASK_WORKER_CONFIG: dict[str, Any] = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": str(TRIM_BYTES),
 }
 
+#: The LocalCluster's workers are forked from a fork server (``multiprocessing``'s
+#: ``forkserver``: a single-threaded process started once, so no thread of the caller is
+#: forked) rather than spawned. Measured (2 workers, after a stress run): ``cluster.close()``
+#: 0.04-0.09 s against 0.5-1.2 s for spawned workers, whose interpreters tear down every
+#: module and heap on exit; start 0.51-0.58 s against 0.56-0.72 s (one import of Dask in
+#: the server, not one per worker). Where the platform has no fork server: spawned.
+START_METHOD = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+
+#: The largest batch of jobs in one Dask task (see :func:`batch_sizes`).
+LARGEST_BATCH = 8
+
+
+@dataclass(frozen=True)
+class DaskTuning:
+    """How ``run_dask`` hands out the jobs (defaults: the measured choice above; the
+    benchmark runs ``DaskTuning(largest_batch=1, start_method="spawn")``, the way before)."""
+
+    largest_batch: int = LARGEST_BATCH
+    start_method: str = START_METHOD
+
+
+def batch_sizes(jobs: int, workers: int, largest: int = LARGEST_BATCH) -> list[int]:
+    """How many jobs each Dask task runs, in the order the tasks are run: guided
+    self-scheduling, a quarter of the remaining jobs per worker (at most ``largest``, at
+    least 1), so the batches shrink to single jobs at the end and the workers finish
+    together. One job per task costs ~5-9 ms of scheduling and result transfer in a Dask
+    worker against ~1-2 ms in the local pool, and 0.01-0.02 CPU s of the worker's event
+    loop (a stress sample: ~0.13 CPU s). Sums to ``jobs``; non-increasing."""
+    if jobs < 0 or workers < 1 or largest < 1:
+        raise ValueError(f"batch_sizes({jobs}, {workers}, {largest})")
+    sizes, left = [], jobs
+    while left > 0:
+        size = max(1, min(largest, left // (4 * workers)))
+        sizes.append(size)
+        left -= size
+    return sizes
+
+
+def run_batch(fn: Callable[[J], R], jobs: Sequence[J]) -> list[R]:
+    """``fn`` over a batch of jobs (one Dask task), in order."""
+    return [fn(job) for job in jobs]
+
+
+def _restore_environ(saved: dict[str, str]) -> None:
+    """``os.environ`` back to ``saved``. Dask's nanny sets ``distributed.nanny.pre-spawn-
+    environ`` in its own process (here, the caller's) before it starts a worker, and leaves
+    it there: a local pool started later in the same process would inherit MALLOC_TOP_PAD_
+    and the other variables from the Dask run before it."""
+    for key in set(os.environ) - set(saved):
+        del os.environ[key]
+    for key, value in saved.items():
+        if os.environ.get(key) != value:
+            os.environ[key] = value
+
+
+def worker_facts(_: object = None) -> dict[str, Any]:
+    """What a worker process runs with (for tests and benchmarks): its pid, the malloc
+    and thread variables of its environment, the start method of the process, and whether
+    the job runs in the main thread."""
+    keys = ("MALLOC_TOP_PAD_", "MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+    return {
+        "pid": os.getpid(),
+        "environ": {k: os.environ.get(k) for k in keys},
+        "start_method": multiprocessing.get_start_method(allow_none=True),
+        "main_thread": threading.current_thread() is threading.main_thread(),
+    }
+
 
 def run_dask(
     fn: Callable[[J], R],
@@ -70,8 +141,13 @@ def run_dask(
     scheduler: str | None,
     progress: ProgressFn | None,
     timeout_s: float | None,
+    tuning: DaskTuning = DaskTuning(),
 ) -> list[R]:
-    """``fn`` over ``jobs`` on Dask: a client of ``scheduler``, else a LocalCluster."""
+    """``fn`` over ``jobs`` on Dask: a client of ``scheduler``, else a LocalCluster of
+    ``workers`` single-threaded processes (started by ``tuning.start_method``). The jobs go
+    in batches (:func:`batch_sizes`; ``tuning.largest_batch=1``: one task per job), each batch a
+    task of higher priority than the smaller ones after it; ``progress(done, total)`` counts
+    jobs, after every batch."""
     try:
         import distributed
     except ImportError:
@@ -81,27 +157,38 @@ def run_dask(
     import dask
 
     cluster = None
+    environ = dict(os.environ)
     if scheduler is None:
-        with dask.config.set(DASK_WORKER_CONFIG):
-            cluster = distributed.LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=40,
-            )
+        method = {"distributed.worker.multiprocessing-method": tuning.start_method}
+        try:
+            with dask.config.set(DASK_WORKER_CONFIG | method):
+                cluster = distributed.LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=40,
+                )
+        finally:
+            _restore_environ(environ)
         client = distributed.Client(cluster)
     else:
         client = distributed.Client(scheduler, timeout=timeout_s or 30)
+    jobs = list(jobs)
     out: list[R] = []
     try:
-        futures = client.map(fn, list(jobs), pure=False)
+        futures, first = [], 0
+        sizes = batch_sizes(len(jobs), workers, tuning.largest_batch)
+        for k, size in enumerate(sizes):
+            batch = jobs[first : first + size]
+            first += size
+            # Dask runs a higher priority first: the large batches, then the small ones.
+            futures.append(client.submit(run_batch, fn, batch, pure=False, priority=len(sizes) - k))
         try:
-            done = distributed.as_completed(futures, timeout=timeout_s)
-            for k, f in enumerate(done, start=1):
-                out.append(f.result())
+            for f in distributed.as_completed(futures, timeout=timeout_s):
+                out.extend(f.result())
                 if progress is not None:
-                    progress(k, len(jobs))
+                    progress(len(out), len(jobs))
         except TimeoutError:
             client.cancel(futures)
             raise ModelError(
@@ -112,4 +199,5 @@ def run_dask(
         client.close()
         if cluster is not None:
             cluster.close()
+            _restore_environ(environ)  # a worker restarted by its nanny set it again
     return out
