@@ -9,8 +9,8 @@ horizon of 1.0 s (500 control steps per gamma; the full task takes longer).
   processes, and the speed-up 1 -> 2 (target >= 1.7x);
 - the same scenarios through a Dask ``LocalCluster`` of 2 single-threaded worker processes,
   and its ratio to the 2-process local pool (target within 10 %); beside it the previous
-  way (``DaskTuning(largest_batch=1, start_method="spawn")``: spawned workers, one task per
-  scenario). With ``--repeat R`` the 2-worker local pool, Dask and the previous Dask way
+  way (``DaskTuning.previous()``: spawned workers, one task per scenario, Dask's event-loop
+  defaults). With ``--repeat R`` the 2-worker local pool, Dask and the previous Dask way
   run R times in turn (the machine is shared: the ratios of each round and their median);
 - the CPU seconds of one scenario in its worker (mean and median per executor), and what
   two free cores would give: 2 x 60 / (mean CPU s) scenarios per minute. The machine is
@@ -77,7 +77,7 @@ def main() -> None:
     }
     one, load1 = _run(cell, executor="local", workers=1, **common)
     reference = json.dumps(one.to_json(timings=False))
-    previous = DaskTuning(largest_batch=1, start_method="spawn")
+    previous = DaskTuning.previous()
     rounds: list[dict[str, Any]] = []
     same: dict[str, bool] = {"local_2": True, "dask": True, "dask_previous": True}
     two_wall = 0.0

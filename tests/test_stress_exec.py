@@ -40,6 +40,19 @@ def test_batch_sizes_shrink_to_single_jobs() -> None:
         batch_sizes(3, 2, largest=0)
 
 
+def test_the_tuning_sets_the_quiet_event_loop_and_the_start_method() -> None:
+    now, before = DaskTuning().config(), DaskTuning.previous().config()
+    assert now["distributed.admin.tick.interval"] == "500ms"
+    assert now["distributed.admin.system-monitor.interval"] == "10s"
+    assert now["distributed.admin.system-monitor.disk"] is False
+    assert now["distributed.worker.multiprocessing-method"] == DaskTuning().start_method
+    assert not any(k.startswith("distributed.admin.") for k in before)
+    assert before["distributed.worker.multiprocessing-method"] == "spawn"
+    for config in (now, before):  # the profiler off and the malloc settings in both
+        assert config["distributed.worker.profile.enabled"] is False
+        assert config["distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_"] == str(PAD_BYTES)
+
+
 def test_run_batch_keeps_the_order() -> None:
     assert run_batch(str, [3, 1, 2]) == ["3", "1", "2"]
 
@@ -61,22 +74,30 @@ def test_a_dask_worker_gets_the_malloc_settings_and_the_caller_keeps_its_environ
         assert f["environ"]["OMP_NUM_THREADS"] == "1"
         assert f["start_method"] == DaskTuning().start_method
         assert f["main_thread"] is False  # Dask runs tasks in a worker thread
+        assert f["dask_config"] == {
+            "distributed.worker.profile.enabled": False,
+            "distributed.admin.tick.interval": "500ms",
+            "distributed.admin.system-monitor.interval": "10s",
+            "distributed.admin.system-monitor.disk": False,
+        }
     # the nanny set the variables in this process to start its workers: restored
     assert dict(os.environ) == before
     # so a local pool started afterwards does not inherit them
     local = run_local(worker_facts, [0], 1, None, 240)
     assert local[0]["environ"]["MALLOC_TOP_PAD_"] == before.get("MALLOC_TOP_PAD_")
     assert local[0]["start_method"] == "spawn" and local[0]["main_thread"] is True
+    assert local[0]["dask_config"] == {}
 
 
 def test_the_previous_dask_way_still_runs() -> None:
-    """``DaskTuning(1, "spawn")`` (the benchmark's comparison): spawned, one task per job."""
+    """``DaskTuning.previous()`` (the benchmark's comparison): spawned, one task per job."""
     pytest.importorskip("distributed")
     seen: list[tuple[int, int]] = []
     facts = run_dask(
         worker_facts, [0, 1, 2], 2, None, lambda d, t: seen.append((d, t)), 240,
-        DaskTuning(largest_batch=1, start_method="spawn"),
+        DaskTuning.previous(),
     )  # fmt: skip
     assert seen == [(1, 3), (2, 3), (3, 3)]
     assert {f["start_method"] for f in facts} == {"spawn"}
     assert {f["environ"]["MALLOC_TOP_PAD_"] for f in facts} == {str(PAD_BYTES)}
+    assert {f["dask_config"]["distributed.admin.tick.interval"] for f in facts} == {"20ms"}

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -57,11 +58,30 @@ def run_local(
 #: default MALLOC_TRIM_THRESHOLD_ of 64 KiB contradicts ``runtime.tune_malloc``; setting it
 #: as tune_malloc does halves the page faults per task (66 -> 38), too few to change the time.
 #: Thread settings are not a cause: isocert sets OMP/OPENBLAS/MKL threads to 1 on import in
-#: both executors. MALLOC_ARENA_MAX=1 was tried and is slower (page faults). An external
-#: cluster needs the same: start its workers with DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=
-#: False, MALLOC_TRIM_THRESHOLD_=134217728 and MALLOC_TOP_PAD_=67108864 in their environment.
+#: both executors. MALLOC_ARENA_MAX=1 was tried and is slower (page faults).
+#: The worker's event loop wakes every 20 ms to time itself (``admin.tick``) and every
+#: 0.5 s to sample host metrics for the dashboard (``admin.system-monitor``, with disk I/O):
+#: each wake-up takes the GIL from the task thread. Measured (stress samples, 2 workers,
+#: 3 rounds, 2026-12-16): the worker's CPU besides the task thread 0.006-0.012 s per sample
+#: with the defaults, 0.003-0.0045 s with a 0.5 s tick and a 10 s monitor without disk I/O
+#: (voluntary context switches per sample ~125 -> ~55). Neither is read by the memory limits
+#: (they sample the process memory themselves) nor by anything isocert reports; a blocked
+#: loop is still reported (``admin.tick.limit`` 3 s).
+#: An external cluster needs the same: start its workers with
+#: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False, DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL=
+#: 500ms, DASK_DISTRIBUTED__ADMIN__SYSTEM_MONITOR__INTERVAL=10s, DASK_DISTRIBUTED__ADMIN__
+#: SYSTEM_MONITOR__DISK=False, MALLOC_TRIM_THRESHOLD_=134217728 and MALLOC_TOP_PAD_=67108864
+#: in their environment.
+_LOOP_KEYS = (
+    "distributed.admin.tick.interval",
+    "distributed.admin.system-monitor.interval",
+    "distributed.admin.system-monitor.disk",
+)
 DASK_WORKER_CONFIG: dict[str, Any] = {
     "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "10s",
+    "distributed.admin.system-monitor.disk": False,
     "distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_": str(PAD_BYTES),
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": str(TRIM_BYTES),
 }
@@ -80,11 +100,24 @@ LARGEST_BATCH = 8
 
 @dataclass(frozen=True)
 class DaskTuning:
-    """How ``run_dask`` hands out the jobs (defaults: the measured choice above; the
-    benchmark runs ``DaskTuning(largest_batch=1, start_method="spawn")``, the way before)."""
+    """How ``run_dask`` hands out the jobs (defaults: the measured choices above; the
+    benchmark runs ``DaskTuning.previous()``, the way before them). ``quiet_loop``: the
+    tick and system-monitor settings of ``DASK_WORKER_CONFIG``."""
 
     largest_batch: int = LARGEST_BATCH
     start_method: str = START_METHOD
+    quiet_loop: bool = True
+
+    @staticmethod
+    def previous() -> DaskTuning:
+        """Spawned workers, one task per job, Dask's event-loop defaults."""
+        return DaskTuning(largest_batch=1, start_method="spawn", quiet_loop=False)
+
+    def config(self) -> dict[str, Any]:
+        """The Dask configuration a LocalCluster is started with."""
+        loud = () if self.quiet_loop else _LOOP_KEYS
+        out = {k: v for k, v in DASK_WORKER_CONFIG.items() if k not in loud}
+        return out | {"distributed.worker.multiprocessing-method": self.start_method}
 
 
 def batch_sizes(jobs: int, workers: int, largest: int = LARGEST_BATCH) -> list[int]:
@@ -123,10 +156,17 @@ def _restore_environ(saved: dict[str, str]) -> None:
 
 def worker_facts(_: object = None) -> dict[str, Any]:
     """What a worker process runs with (for tests and benchmarks): its pid, the malloc
-    and thread variables of its environment, the start method of the process, and whether
-    the job runs in the main thread."""
+    and thread variables of its environment, the start method of the process, whether the
+    job runs in the main thread, and (in a Dask worker) the Dask settings it was given."""
     keys = ("MALLOC_TOP_PAD_", "MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+    dask_config: dict[str, Any] = {}
+    if "distributed" in sys.modules:
+        import dask
+
+        names = ("distributed.worker.profile.enabled", *_LOOP_KEYS)
+        dask_config = {k: dask.config.get(k, None) for k in names}
     return {
+        "dask_config": dask_config,
         "pid": os.getpid(),
         "environ": {k: os.environ.get(k) for k in keys},
         "start_method": multiprocessing.get_start_method(allow_none=True),
@@ -159,9 +199,8 @@ def run_dask(
     cluster = None
     environ = dict(os.environ)
     if scheduler is None:
-        method = {"distributed.worker.multiprocessing-method": tuning.start_method}
         try:
-            with dask.config.set(DASK_WORKER_CONFIG | method):
+            with dask.config.set(tuning.config()):
                 cluster = distributed.LocalCluster(
                     n_workers=workers,
                     threads_per_worker=1,
