@@ -18,7 +18,9 @@ processes) of ``workers`` processes; ``dask``, Dask distributed — a client of 
 at ``scheduler`` when given (its workers must see the cell, URDF and take files at the same
 absolute paths and have isocert installed; start them with the environment that
 ``DASK_WORKER_CONFIG`` describes), else a ``LocalCluster`` of ``workers`` single-threaded
-processes that is closed afterwards. Both start processes by spawning: call ``stress`` from a
+processes, forked from a fork server, that is closed afterwards; on Dask the samples go in
+batches that shrink to single samples at the end (``stress_exec.batch_sizes``). Both start
+processes as ``multiprocessing`` spawns them (the fork server too): call ``stress`` from a
 script under ``if __name__ == "__main__":``.
 
 Each variant is a complete cell file with absolute paths; the worst ones are written by

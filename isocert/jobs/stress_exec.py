@@ -185,9 +185,9 @@ def run_dask(
 ) -> list[R]:
     """``fn`` over ``jobs`` on Dask: a client of ``scheduler``, else a LocalCluster of
     ``workers`` single-threaded processes (started by ``tuning.start_method``). The jobs go
-    in batches (:func:`batch_sizes`; ``tuning.largest_batch=1``: one task per job), each batch a
-    task of higher priority than the smaller ones after it; ``progress(done, total)`` counts
-    jobs, after every batch."""
+    in batches (:func:`batch_sizes` for the cluster's threads; ``tuning.largest_batch=1``:
+    one task per job), each a task of higher priority than the smaller ones after it;
+    ``progress(done, total)`` counts jobs, after every batch."""
     try:
         import distributed
     except ImportError:
@@ -216,8 +216,10 @@ def run_dask(
     jobs = list(jobs)
     out: list[R] = []
     try:
+        # the batches shrink towards the end of the threads that run them
+        threads = workers if cluster is not None else sum(client.nthreads().values())
         futures, first = [], 0
-        sizes = batch_sizes(len(jobs), workers, tuning.largest_batch)
+        sizes = batch_sizes(len(jobs), max(1, threads), tuning.largest_batch)
         for k, size in enumerate(sizes):
             batch = jobs[first : first + size]
             first += size
