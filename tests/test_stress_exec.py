@@ -57,8 +57,12 @@ def test_run_batch_keeps_the_order() -> None:
     assert run_batch(str, [3, 1, 2]) == ["3", "1", "2"]
 
 
-def test_a_dask_worker_gets_the_malloc_settings_and_the_caller_keeps_its_environment() -> None:
+def test_a_dask_worker_gets_the_malloc_settings_and_the_caller_keeps_its_environment(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     pytest.importorskip("distributed")
+    # Dask's own default, as an earlier cluster in this process leaves it in the environment
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
     before = dict(os.environ)
     seen: list[tuple[int, int]] = []
     facts = run_dask(worker_facts, list(range(20)), 2, None, lambda d, t: seen.append((d, t)), 240)
@@ -85,6 +89,7 @@ def test_a_dask_worker_gets_the_malloc_settings_and_the_caller_keeps_its_environ
     # so a local pool started afterwards does not inherit them
     local = run_local(worker_facts, [0], 1, None, 240)
     assert local[0]["environ"]["MALLOC_TOP_PAD_"] == before.get("MALLOC_TOP_PAD_")
+    assert local[0]["environ"]["MALLOC_TRIM_THRESHOLD_"] == "65536"
     assert local[0]["start_method"] == "spawn" and local[0]["main_thread"] is True
     assert local[0]["dask_config"] == {}
 

@@ -154,6 +154,12 @@ def _restore_environ(saved: dict[str, str]) -> None:
             os.environ[key] = value
 
 
+def _pre_spawn(config: dict[str, Any]) -> dict[str, str]:
+    """The environment variables of ``config``'s ``distributed.nanny.pre-spawn-environ``."""
+    head = "distributed.nanny.pre-spawn-environ."
+    return {k[len(head) :]: str(v) for k, v in config.items() if k.startswith(head)}
+
+
 def worker_facts(_: object = None) -> dict[str, Any]:
     """What a worker process runs with (for tests and benchmarks): its pid, the malloc
     and thread variables of its environment, the start method of the process, whether the
@@ -199,6 +205,9 @@ def run_dask(
     cluster = None
     environ = dict(os.environ)
     if scheduler is None:
+        # The nanny takes a pre-spawn variable from the environment where it is set there
+        # (e.g. Dask's MALLOC_TRIM_THRESHOLD_=65536, left by an earlier cluster): set ours.
+        os.environ.update(_pre_spawn(tuning.config()))
         try:
             with dask.config.set(tuning.config()):
                 cluster = distributed.LocalCluster(
