@@ -154,6 +154,8 @@ def main() -> None:
         root = Path(tmp)
         cache = a.cache or (root / "cache")
         env = os.environ | {"ISOCERT_CACHE_DIR": str(cache), "COLUMNS": "200"}
+        # as installed: Python's bytecode cache on (the warm-up run writes it for this checkout)
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
         cells = {"pybullet": CELL}
         mode = str(yaml.safe_load(CELL.read_text())["sim"].get("mode", "kinematic"))
         out: dict[str, Any] = {}

@@ -101,6 +101,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="isocert-phases-") as tmp:
         root = Path(tmp)
         env = os.environ | {"ISOCERT_CACHE_DIR": str(root / "cache"), "COLUMNS": "200"}
+        # as installed: Python's bytecode cache on (the warm-up run writes it for this checkout)
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
         _once(root / "warm", root / "warm.json", env)
         rows = [_once(root / f"o{k}", root / f"m{k}.json", env) for k in range(a.repeat)]
     names = ["imports (isocert.cli)"] + [n for _, n in PHASES]
