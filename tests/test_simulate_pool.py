@@ -243,3 +243,24 @@ def test_sigint_ends_the_workers_and_leaves_no_output(tmp_path: Path, to: str) -
     while _alive_with(str(cell)) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert _alive_with(str(cell)) == []
+
+
+def test_stop_pool_ends_running_workers() -> None:
+    """shutdown() drops the executor's process table: it is read first (before, a running
+    worker went on to the end of its run after a failure elsewhere)."""
+    import multiprocessing
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+
+    from isocert.jobs.simulate_pool import stop_pool
+
+    pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork"))
+    for _ in range(3):
+        pool.submit(time.sleep, 60)
+    deadline = time.monotonic() + 10.0
+    while len(pool._processes or {}) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    workers = list((pool._processes or {}).values())
+    assert len(workers) == 2
+    stop_pool(pool)
+    assert not any(p.is_alive() for p in workers)

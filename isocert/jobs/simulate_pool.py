@@ -198,12 +198,14 @@ def _report(
 
 
 def stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Cancel what has not started and end the workers now (Python 3.11's executor has no
-    public way to end a running worker: its process table is read where it exists)."""
+    """Cancel what has not started and end the running workers now. Python's executor has
+    no public way to end a running worker before 3.14, and ``shutdown`` drops its process
+    table (``_processes``, in 3.11-3.14): the table is copied first, then each live worker
+    is terminated and joined."""
+    processes = dict(getattr(pool, "_processes", None) or {})
     pool.shutdown(wait=False, cancel_futures=True)
-    processes = getattr(pool, "_processes", None) or {}
-    for p in list(processes.values()):
+    for p in processes.values():
         if p.is_alive():
             p.terminate()
-    for p in list(processes.values()):
+    for p in processes.values():
         p.join(timeout=5.0)
