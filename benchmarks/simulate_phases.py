@@ -65,7 +65,7 @@ def dump():
 import atexit
 atexit.register(dump)
 sys.argv = ["isocert", *sys.argv[3:]]
-cli.app()
+cli.main()
 """
 
 

@@ -11,6 +11,7 @@ modules (Pinocchio, PyBullet, matplotlib, cvxpy) are imported inside the command
 
 from __future__ import annotations
 
+import gc
 from typing import Annotated, Any
 
 import typer
@@ -167,8 +168,19 @@ _polish_help()
 
 
 def main() -> None:
-    """Console entry point."""
-    app()
+    """Console entry point (``isocert`` in ``[project.scripts]``): ``app()``, then the process
+    ends without the interpreter's garbage collections.
+
+    While Python tears its modules down it collects the whole heap several times, to free
+    memory the ending process gives back anyway: with numba, Pinocchio and matplotlib loaded
+    that took 0.35-0.45 s of every ``isocert simulate`` (``benchmarks/simulate.py``). Freezing
+    the heap first moves every object to the generation the collector never visits. Nothing
+    is skipped that writes a file: outputs are closed where they are written, and the atexit
+    handlers still run (``CliRunner`` and library callers use ``app`` and keep the default)."""
+    try:
+        app()
+    finally:
+        gc.freeze()
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from isocert.errors import ModelError
 from isocert.files import atomic_open
 from isocert.safety.covering import Key, NormalisedCovering, Shape, _readonly
 from isocert.safety.covering_fit import _exact_outside as exact_outside
@@ -68,7 +69,10 @@ def load(directory: Path, key: Key) -> NormalisedCovering | None:
         return None
     if not all(np.all(np.isfinite(x)) for x in (D, V, a, b)) or np.any(a <= 0) or np.any(b <= 0):
         return None
-    if exact_outside(geom(Shape.from_key(key)), D, V, a, b):
+    try:
+        if exact_outside(geom(Shape.from_key(key)), D, V, a, b):
+            return None
+    except ModelError:  # samples that overflow: a file no build writes
         return None
     return NormalisedCovering(
         D=_readonly(D), V=_readonly(V), a=_readonly(a), b=_readonly(b),

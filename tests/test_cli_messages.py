@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 import yaml
 from typer.testing import CliRunner
 
@@ -79,3 +80,27 @@ def test_out_as_a_symbolic_link_is_refused_before_any_work(tmp_path: Path) -> No
     ) in result.output.replace("\n", "")
     assert sorted(p.name for p in target.iterdir()) == ["notes.txt"]
     assert link.is_symlink()
+
+
+def test_the_console_entry_point_exits_with_the_commands_code_and_skips_the_exit_collections(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import gc
+    import sys
+    import tomllib
+
+    from isocert import cli
+
+    scripts = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"][
+        "scripts"
+    ]
+    assert scripts["isocert"] == "isocert.cli:main"
+    monkeypatch.setattr(sys, "argv", ["isocert", "--version"])
+    before = gc.get_freeze_count()
+    try:
+        with pytest.raises(SystemExit) as exited:
+            cli.main()
+        assert exited.value.code in (0, None)
+        assert gc.get_freeze_count() > before  # the heap the interpreter would collect at exit
+    finally:
+        gc.unfreeze()  # this test process goes on

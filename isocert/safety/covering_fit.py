@@ -25,11 +25,10 @@ from isocert.safety.covering import (
     Key,
     NormalisedCovering,
     Shape,
-    _boundary_points,
     _interval_union_area,
-    _outside_real_edges,
     _readonly,
 )
+from isocert.safety.covering_verify import count_outside
 from isocert.safety.safeset import SafeSetParams, braking_bound
 
 # --------------------------------------------------------------------------- geometry
@@ -309,9 +308,9 @@ def _local_search(st: _State, sweeps: int = 6, step0: float = 0.3) -> None:
 
 
 def _exact_outside(g: _Geom, D: FloatArray, V: FloatArray, a: FloatArray, b: FloatArray) -> int:
-    """Dense-sample check of the real edges (4096 points per ellipse)."""
-    d, v = _boundary_points(D, V, a, b, 4096)
-    return int(np.count_nonzero(_outside_real_edges(d, v, g.params)))
+    """Dense-sample check of the real edges (4096 points per ellipse): ``outside_points``,
+    compiled (``isocert.safety.covering_verify``, the same count)."""
+    return count_outside(D, V, a, b, g.params, 4096)
 
 
 def build_normalised(key: Key, *, refine: bool = True) -> NormalisedCovering:
