@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from importlib.resources import files
 from pathlib import Path
 
 import pytest
@@ -703,3 +704,16 @@ def test_cell_region_table_lists_every_region_both_contacts_in_order() -> None:
     assert plain[0].sources["robot_mass_kg"] == (
         "ISO/TS 15066 simplification m_r = M/2 + m_l (paper eq. 4)"
     )
+
+
+def test_the_table_reads_the_same_with_libyaml_and_pure_python() -> None:
+    import yaml
+
+    from isocert.model import regions_data
+
+    text = (files("isocert.body_regions") / regions_data.DATA_FILE).read_text(encoding="utf-8")
+    assert yaml.load(text, Loader=regions_data.SAFE_LOADER) == yaml.load(
+        text, Loader=yaml.SafeLoader
+    )
+    if yaml.__with_libyaml__:  # the wheels have it: the fast parser is the one used
+        assert regions_data.SAFE_LOADER is yaml.CSafeLoader

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from isocert import __version__
-from isocert.model.regions_data import DATA_FILE
+from isocert.model.regions_data import DATA_FILE, SAFE_LOADER
 
 
 def body_regions_sha256() -> str:
@@ -42,7 +42,7 @@ def provenance(cell: Any) -> dict[str, Any]:
     from isocert.evidence.outputs import dependency_versions
 
     table = (files("isocert.body_regions") / DATA_FILE).read_text(encoding="utf-8")
-    edition = str((yaml.safe_load(table) or {}).get("edition", "not recorded"))
+    edition = str((yaml.load(table, Loader=SAFE_LOADER) or {}).get("edition", "not recorded"))
     return {
         "cell_path": str(cell.path),
         "cell_sha256": hashlib.sha256(Path(cell.path).read_bytes()).hexdigest(),

@@ -29,6 +29,9 @@ from isocert.model.regions import (
 )
 
 DATA_FILE = "iso_ts_15066.yaml"
+#: PyYAML's safe loader on libyaml's parser where the wheel has it (the same constructors, so
+#: the same values; 3 ms instead of 40 ms for the packaged table, read by every command).
+SAFE_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 # Published unit -> (SI unit, factor to SI), per quantity; anything else in the file is an error.
@@ -143,7 +146,7 @@ def parse_body_regions(text: str) -> Mapping[str, BodyRegion]:
     """The body regions of the text of a body-region data file (the layout of
     ``iso_ts_15066.yaml``), converted to SI and checked; ModelError naming the key path of
     the first damaged entry. ``load_body_regions`` reads the packaged file with it."""
-    doc = _mapping(yaml.safe_load(text), "(top level)")
+    doc = _mapping(yaml.load(text, Loader=SAFE_LOADER), "(top level)")
     factor = doc.get("transient_factor")
     if isinstance(factor, bool) or not isinstance(factor, int | float) or not factor > 0:
         raise _bad_data("transient_factor", f"expected a number > 0, got {factor!r}")
