@@ -167,16 +167,24 @@ def _polish_help() -> None:
 _polish_help()
 
 
-def main() -> None:
-    """Console entry point (``isocert`` in ``[project.scripts]``): ``app()``, then the process
-    ends without the interpreter's garbage collections.
+#: Allocations between two young collections in a command's process (Python: 700).
+GC_YOUNG_THRESHOLD = 50_000
 
-    While Python tears its modules down it collects the whole heap several times, to free
-    memory the ending process gives back anyway: with numba, Pinocchio and matplotlib loaded
-    that took 0.35-0.45 s of every ``isocert simulate`` (``benchmarks/simulate.py``). Freezing
-    the heap first moves every object to the generation the collector never visits. Nothing
-    is skipped that writes a file: outputs are closed where they are written, and the atexit
-    handlers still run (``CliRunner`` and library callers use ``app`` and keep the default)."""
+
+def main() -> None:
+    """Console entry point (``isocert`` in ``[project.scripts]``): ``app()`` with fewer
+    garbage collections, then the process ends without the interpreter's own.
+
+    A command imports ~150k objects (numba, Pinocchio, pydantic) that live to its end; with
+    Python's default thresholds the collector walks them again and again while they load
+    (~0.1 s of every ``isocert simulate``, 0.04 s at this threshold; the older generations
+    keep theirs, so cyclic garbage is still freed). While Python tears its modules down it
+    collects the whole heap several times to free memory the ending process gives back
+    anyway: 0.25-0.45 s of every simulate (``benchmarks/simulate.py``). Freezing the heap
+    first moves every object to the generation the collector never visits. Nothing is skipped
+    that writes a file: outputs are closed where they are written and the atexit handlers
+    still run. ``CliRunner`` and library callers use ``app`` and keep Python's defaults."""
+    gc.set_threshold(GC_YOUNG_THRESHOLD, *gc.get_threshold()[1:])
     try:
         app()
     finally:

@@ -96,11 +96,13 @@ def test_the_console_entry_point_exits_with_the_commands_code_and_skips_the_exit
     ]
     assert scripts["isocert"] == "isocert.cli:main"
     monkeypatch.setattr(sys, "argv", ["isocert", "--version"])
-    before = gc.get_freeze_count()
+    before, threshold = gc.get_freeze_count(), gc.get_threshold()
     try:
         with pytest.raises(SystemExit) as exited:
             cli.main()
         assert exited.value.code in (0, None)
         assert gc.get_freeze_count() > before  # the heap the interpreter would collect at exit
+        assert gc.get_threshold() == (cli.GC_YOUNG_THRESHOLD, *threshold[1:])
     finally:
         gc.unfreeze()  # this test process goes on
+        gc.set_threshold(*threshold)
