@@ -402,9 +402,7 @@ class SafetyFilter:
         ``true_radius``).
         """
         if self._fast is not None:
-            return PairBounds(
-                *self._fast.pair_bounds(kin, qdot, human_position, human_velocity, true_radius)
-            )
+            return self._fast.pair_bounds(kin, qdot, human_position, human_velocity, true_radius)
         return self.pair_bounds_reference(
             kin, qdot, human_position, human_velocity, true_radius=true_radius
         )

@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from bisect import bisect_left
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -131,9 +131,24 @@ class _Schedule:
     rest_start: tuple[FloatArray, ...]  # (m,) of (3, d): at rest at the start of segment j
     rest_final: FloatArray  # (3, d)
     final: FloatArray  # (d,) where the schedule ends and rests
+    # the last (t, sign of t, rows): a run samples the same t twice per step (its method's
+    # reference clock and the loop's nominal position) while the clock runs as planned
+    _last: list[Any] = field(
+        default_factory=lambda: [math.nan, 1.0, None], compare=False, repr=False
+    )
 
     def rows(self, t: float) -> FloatArray:
         """Rows (position, velocity, acceleration), (3, d), read-only, at time t [s]."""
+        last = self._last
+        # the same number and the same sign of zero (0.0 == -0.0): the same rows, bit for bit
+        if t == last[0] and math.copysign(1.0, t) == last[1]:
+            rows: FloatArray = last[2]
+            return rows
+        out = self._rows(t)
+        last[0], last[1], last[2] = t, math.copysign(1.0, t), out
+        return out
+
+    def _rows(self, t: float) -> FloatArray:
         if t != t:
             raise ModelError("reference sampled at t = NaN; pass a finite time in seconds")
         i = bisect_left(self.move_end, t)
