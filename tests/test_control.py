@@ -427,3 +427,25 @@ def test_pd_rejects_bad_input() -> None:
         nominal_acceleration(np.zeros(2), x, ref)
     with pytest.raises(ModelError, match="not finite"):
         nominal_acceleration(np.array([0.0, math.nan, 0.0]), x, ref)
+
+
+@pytest.mark.parametrize("profile", ["minimum_jerk", "trapezoidal"])
+def test_a_repeated_time_gives_the_rows_of_a_fresh_trajectory(profile: Profile) -> None:
+    """The schedule's memo of its last sample: repeats, interleaved times and -0.0 answer what a
+    trajectory that never sampled before answers, bit for bit."""
+    used, fresh = _traj(profile), _traj(profile)
+    rng = np.random.default_rng(5)
+    times = rng.uniform(-0.5, used.duration_s + 0.5, 200)
+    order = np.repeat(times, 2)  # each time twice in a row, then a jump back
+    order = np.concatenate([order, times[::-1], [0.0, -0.0, -0.0, 0.0]])
+    for t in order:
+        got = used.sample(float(t))
+        want = _traj(profile).sample(float(t))
+        for a, b in ((got.position, want.position), (got.velocity, want.velocity),
+                     (got.acceleration, want.acceleration)):  # fmt: skip
+            assert a.tobytes() == b.tobytes()
+    assert fresh.sample(1.0).position.tobytes() == used.sample(1.0).position.tobytes()
+    # the repeat was answered from the memo (the same rows), not computed again
+    assert np.shares_memory(used.sample(1.0).position, used.sample(1.0).position)
+    with pytest.raises(ModelError, match="NaN"):
+        used.sample(math.nan)
