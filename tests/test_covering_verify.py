@@ -95,7 +95,7 @@ def test_a_covering_whose_samples_overflow_is_refused_as_by_the_reference() -> N
     D, V, a, b = np.array([1e308]), np.array([0.0]), np.array([1e308]), np.array([0.1])
     with pytest.raises(ModelError, match="d"):
         count_outside(D, V, a, b, p, 16)
-    with pytest.raises(ModelError):
+    with pytest.raises(ModelError), np.errstate(over="ignore"):
         outside_points(make_covering(D, V, a, b), p, 16)
 
 

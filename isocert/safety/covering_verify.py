@@ -93,7 +93,8 @@ def count_outside(
         reach = max(float(np.max(np.abs(D) + np.abs(a), initial=0.0)),
                     float(np.max(np.abs(V) + np.abs(b), initial=0.0)))  # fmt: skip
     if not reach <= _FINITE_REACH:  # also NaN
-        d, v = _boundary_points(D, V, a, b, samples)
+        with np.errstate(over="ignore", invalid="ignore"):  # the check below refuses them
+            d, v = _boundary_points(D, V, a, b, samples)
         return int(np.count_nonzero(_outside_real_edges(d, v, p)))
     cos_t, sin_t = _angles(int(samples))
     return int(
