@@ -58,3 +58,42 @@ def test_path_deviation_max_and_rms_by_hand() -> None:
     assert dev_max == 0.5  # (0.5, 0, 0) is 0.5 m from both samples
     assert dev_rms == pytest.approx(np.sqrt((0.09 + 0.16 + 0.25) / 3), abs=1e-15)
     assert path_deviation(np.zeros((0, 3)), path) == (0.0, 0.0)
+
+
+def _trajectory() -> tuple[np.ndarray, np.ndarray]:
+    """Queries in the order a run visits them: along the path with noise, then held at rest
+    (repeated rows, a -0.0 among them), then a jump far away and back."""
+    rng = np.random.default_rng(11)
+    t = np.linspace(0.0, 1.0, 1500)
+    path = np.column_stack([0.3 * np.cos(6 * t), 0.2 * np.sin(5 * t), 0.1 * t])
+    walk = path[::2] + rng.normal(0.0, 0.02, (750, 3))
+    rest = np.repeat(walk[-1:], 400, axis=0)
+    signed = np.repeat(np.array([[0.0, 0.1, 0.0], [-0.0, 0.1, 0.0]]), 5, axis=0)
+    jump = np.array([[3.0, -2.0, 1.0], path[700] + 0.001, [3.0, -2.0, 1.0]])
+    return np.vstack([walk, rest, signed, jump, walk[::-1]]), path
+
+
+def test_warm_start_and_repeats_change_no_distance() -> None:
+    """The sweep's warm start (previous nearest point) and repeated queries give the
+    distances of a brute force and of cKDTree bit for bit, also row by row alone."""
+    query, points = _trajectory()
+    got = nearest_distances(query, points)
+    want, _ = cKDTree(points).query(query)
+    assert np.array_equal(got, want)
+    assert np.array_equal(got, nearest_distances_reference(query, points))
+    alone = np.array([nearest_distances(q[None, :], points)[0] for q in query[::37]])
+    assert np.array_equal(alone, got[::37])
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_paths_along_each_axis(axis: int) -> None:
+    """A path along one axis alone (the sweep sorts along it; the paper cell's runs along
+    y) and one spread over all three, permuted so each axis is the widest in turn."""
+    query, points = _trajectory()
+    order = np.roll([0, 1, 2], axis)
+    line = np.zeros_like(points)
+    line[:, axis] = np.linspace(-0.2, 0.3, len(points))
+    for pts, q in ((line, query), (points[:, order], query[:, order])):
+        got = nearest_distances(q, pts)
+        assert np.array_equal(got, cKDTree(pts).query(q)[0])
+        assert np.array_equal(got, nearest_distances_reference(q, pts))

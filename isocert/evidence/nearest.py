@@ -6,9 +6,17 @@ costs ~0.25 s of every command's start; this sweep gives the same numbers bit fo
 squared distance is summed in cKDTree's order, ((dx dx + dy dy) + dz dz), and its square root
 taken once (tests/test_nearest.py checks both against cKDTree and a brute force).
 
-The points are sorted by x once; a query walks outwards from its x in both directions and
-stops on a side once dx^2 alone reaches the best squared distance so far (every later point
-on that side is at least that far). Worst case, all points at one x: a brute force.
+The points are sorted once along the axis a (x, y or z) where they spread the most; a query
+walks outwards from its own coordinate a in both directions and stops on a side once da^2
+alone reaches the best squared distance so far (every later point on that side is at least
+that far: rounding is monotone, so da^2 <= the rounded sum). Worst case, all points at one
+a: a brute force (sorted by x, the paper cell's nominal path, which runs along y, was one).
+
+Consecutive queries of a run are close: a query starts with the best squared distance set
+to that of the previous query's nearest point (an upper bound, so the walk stops sooner),
+and a query bit for bit equal to the previous one takes its answer (a robot held at rest).
+Neither changes a number: every candidate's squared distance is the same expression, and
+the answer is the smallest of them whichever point is tried first.
 Pure arithmetic, no file IO. Shapes: T queries, M points.
 """
 
@@ -24,39 +32,52 @@ FloatArray = NDArray[np.float64]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _sweep(query: FloatArray, xs: FloatArray, pts: FloatArray, out: FloatArray) -> None:
-    M = xs.shape[0]
+def _sweep(
+    query: FloatArray, keys: FloatArray, axis: int, pts: FloatArray, out: FloatArray
+) -> None:
+    M = keys.shape[0]
+    near = -1  # index (sorted) of the previous query's nearest point
     for k in range(query.shape[0]):
         qx, qy, qz = query[k, 0], query[k, 1], query[k, 2]
+        # the same values (+0 and -0 included: a difference is squared) give the same sums
+        if k > 0 and qx == query[k - 1, 0] and qy == query[k - 1, 1] and qz == query[k - 1, 2]:
+            out[k] = out[k - 1]
+            continue
+        qa = query[k, axis]
         lo, hi = 0, M
-        while lo < hi:  # first index with xs >= qx
+        while lo < hi:  # first index with keys >= qa
             mid = (lo + hi) // 2
-            if xs[mid] < qx:
+            if keys[mid] < qa:
                 lo = mid + 1
             else:
                 hi = mid
         best = np.inf
+        if near >= 0:  # an upper bound: the previous query's nearest point
+            dx, dy, dz = pts[near, 0] - qx, pts[near, 1] - qy, pts[near, 2] - qz
+            best = (dx * dx + dy * dy) + dz * dz
         up, down = lo, lo - 1
         while up < M or down >= 0:
             if up < M:
-                dx = pts[up, 0] - qx
-                if dx * dx >= best:
+                da = keys[up] - qa
+                if da * da >= best:
                     up = M
                 else:
-                    dy, dz = pts[up, 1] - qy, pts[up, 2] - qz
+                    dx, dy, dz = pts[up, 0] - qx, pts[up, 1] - qy, pts[up, 2] - qz
                     d2 = (dx * dx + dy * dy) + dz * dz
                     if d2 < best:
                         best = d2
+                        near = up
                     up += 1
             if down >= 0:
-                dx = pts[down, 0] - qx
-                if dx * dx >= best:
+                da = keys[down] - qa
+                if da * da >= best:
                     down = -1
                 else:
-                    dy, dz = pts[down, 1] - qy, pts[down, 2] - qz
+                    dx, dy, dz = pts[down, 0] - qx, pts[down, 1] - qy, pts[down, 2] - qz
                     d2 = (dx * dx + dy * dy) + dz * dz
                     if d2 < best:
                         best = d2
+                        near = down
                     down -= 1
         out[k] = np.sqrt(best)
 
@@ -72,10 +93,11 @@ def nearest_distances(query: FloatArray, points: FloatArray) -> FloatArray:
         )
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(p))):
         raise ModelError("nearest_distances: the points must be finite (m)")
-    order = np.argsort(p[:, 0], kind="stable")
+    axis = int(np.argmax(np.ptp(p, axis=0)))  # the widest spread prunes the most
+    order = np.argsort(p[:, axis], kind="stable")
     pts = np.ascontiguousarray(p[order])
     out = np.empty(len(q))
-    _sweep(q, np.ascontiguousarray(pts[:, 0]), pts, out)
+    _sweep(q, np.ascontiguousarray(pts[:, axis]), axis, pts, out)
     return out
 
 
