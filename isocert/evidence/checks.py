@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from isocert.errors import ModelError
 from isocert.evidence.nearest import nearest_distances
+from isocert.evidence.safeset_runs import pair_states
 from isocert.evidence.sensing_checks import SensingBound as SensingBound
 from isocert.evidence.sensing_checks import sensing_bound_check as sensing_bound_check
 from isocert.human import HumanSamples
@@ -199,7 +200,31 @@ class Invariance:
 def safe_set_violations(
     log: RunLog, safety: SafetyFilter
 ) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.bool_]]:
-    """Per (step, pair): outside S (bool), the margin v_rel + B(d) [m/s], active (bool)."""
+    """Per (step, pair): outside S (bool), the margin v_rel + B(d) [m/s], active (bool).
+
+    Each pair's steps at once (``safeset_runs.pair_states``: the numbers of
+    ``safe_set_violations_by_step``, which runs instead when a value would be refused)."""
+    T, P = log.d.shape
+    outside = np.zeros((T, P), dtype=bool)
+    margin = np.full((T, P), np.inf)
+    active = np.zeros((T, P), dtype=bool)
+    for p in range(P):
+        state = pair_states(
+            safety.settings, float(safety.pairs.v_pfl[p]), log.d[:, p], log.v_rel[:, p],
+            log.v_max[:, p], log.a_max[:, p],
+        )  # fmt: skip
+        if state is None:  # fail closed: the reference raises the error that names the value
+            return safe_set_violations_by_step(log, safety)
+        active[:, p] = state.active
+        outside[:, p] = state.outside
+        margin[:, p] = np.where(state.active, state.margin_m_s, np.inf)
+    return outside, margin, active
+
+
+def safe_set_violations_by_step(
+    log: RunLog, safety: SafetyFilter
+) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.bool_]]:
+    """``safe_set_violations`` one safe set per step and pair (the reference)."""
     T, P = log.d.shape
     outside = np.zeros((T, P), dtype=bool)
     margin = np.full((T, P), np.inf)
