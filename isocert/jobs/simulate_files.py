@@ -19,6 +19,7 @@ import numpy as np
 
 from isocert.files import atomic_open, atomic_write
 from isocert.human import HumanSamples
+from isocert.jobs.float_text import float_reprs
 from isocert.model.build import Cell
 from isocert.sim.loop import LINK_NORMAL_PREFIX, RunLog
 
@@ -197,7 +198,8 @@ def csv_rows(table: np.ndarray) -> str:
     (T, C): each value as ``repr`` (what the writer writes for a float, never quoted),
     joined by ``,``, each row ended by CR LF. Each column's distinct values (by their
     bits: 0.0 and -0.0 stay apart) are formatted once, so a column that holds still costs
-    one ``repr``."""
+    one ``repr``; all of them in one call of ``float_reprs`` (``repr``'s text, written from
+    integers for the values rounded to 9 decimals)."""
     if table.ndim != 2 or table.dtype != np.float64:
         raise ValueError(f"a (T, C) float64 table is needed, got {table.dtype} {table.shape}")
     T, C = int(table.shape[0]), int(table.shape[1])
@@ -206,10 +208,12 @@ def csv_rows(table: np.ndarray) -> str:
     if C == 0:
         return "\r\n" * T  # what the writer writes for an empty row
     bits = np.ascontiguousarray(table).view(np.int64)
-    columns: list[list[str]] = []
+    distinct, where, start = [], [], 0
     for c in range(C):
-        distinct, where = np.unique(bits[:, c], return_inverse=True)
-        # repr of a list formats every float as repr does, in C
-        text = repr(distinct.view(np.float64).tolist())[1:-1].split(", ")
-        columns.append(np.array(text, dtype=object)[where.reshape(-1)].tolist())
+        values, inverse = np.unique(bits[:, c], return_inverse=True)
+        distinct.append(values)
+        where.append(inverse.reshape(-1) + start)
+        start += len(values)
+    text = np.array(float_reprs(np.concatenate(distinct).view(np.float64)), dtype=object)
+    columns: list[list[str]] = [text[w].tolist() for w in where]
     return "".join([",".join(row) + "\r\n" for row in zip(*columns, strict=True)])
