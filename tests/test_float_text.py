@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from isocert.jobs.float_text import float_reprs, written_from_integers
+from isocert.jobs.float_text import csv_table, float_reprs, written_from_integers
 
 
 def _check(values: np.ndarray) -> None:
@@ -64,3 +64,25 @@ def test_unrounded_and_special_values() -> None:
     _check(rng.normal(0.0, 1.0, 5000))
     _check(rng.standard_cauchy(5000))
     _check(np.array([], dtype=np.float64))
+
+
+def test_a_mixed_table_is_what_the_csv_writer_writes() -> None:
+    """Rows of 9-decimal values, zeros of both signs, NaN, inf, huge, tiny and unrounded
+    values side by side, as ``csv.writer`` writes them (repr, ',' and CR LF)."""
+    import csv
+    import io
+
+    rng = np.random.default_rng(8)
+    table = np.round(rng.normal(0.0, 3.0, (400, 7)), 9)
+    table[:, 1] = rng.normal(0.0, 1.0, 400)  # never rounded
+    table[::3, 2] = 0.0
+    table[1::3, 2] = -0.0
+    table[::7, 3] = np.nan
+    table[::11, 4] = -np.inf
+    table[::5, 5] = 1.5e300
+    table[1::5, 5] = -2.5e-7
+    table[:, 6] = 1.0  # a column that holds still
+    buffer = io.StringIO(newline="")
+    csv.writer(buffer).writerows(table.tolist())
+    assert csv_table(table) == buffer.getvalue()
+    assert csv_table(table[:, :1]) == "".join(f"{v!r}\r\n" for v in table[:, 0].tolist())

@@ -19,7 +19,7 @@ import numpy as np
 
 from isocert.files import atomic_open, atomic_write
 from isocert.human import HumanSamples
-from isocert.jobs.float_text import float_reprs
+from isocert.jobs.float_text import csv_table
 from isocert.model.build import Cell
 from isocert.sim.loop import LINK_NORMAL_PREFIX, RunLog
 
@@ -196,10 +196,9 @@ def _timeseries_text(
 def csv_rows(table: np.ndarray) -> str:
     """The rows ``csv.writer(...).writerows(table.tolist())`` writes for a float table
     (T, C): each value as ``repr`` (what the writer writes for a float, never quoted),
-    joined by ``,``, each row ended by CR LF. Each column's distinct values (by their
-    bits: 0.0 and -0.0 stay apart) are formatted once, so a column that holds still costs
-    one ``repr``; all of them in one call of ``float_reprs`` (``repr``'s text, written from
-    integers for the values rounded to 9 decimals)."""
+    joined by ``,``, each row ended by CR LF: ``float_text.csv_table``, which writes the
+    values rounded to 9 decimals from integers and gives each distinct other value (by its
+    bits: 0.0 and -0.0 stay apart) to ``repr`` once."""
     if table.ndim != 2 or table.dtype != np.float64:
         raise ValueError(f"a (T, C) float64 table is needed, got {table.dtype} {table.shape}")
     T, C = int(table.shape[0]), int(table.shape[1])
@@ -207,13 +206,4 @@ def csv_rows(table: np.ndarray) -> str:
         return ""
     if C == 0:
         return "\r\n" * T  # what the writer writes for an empty row
-    bits = np.ascontiguousarray(table).view(np.int64)
-    distinct, where, start = [], [], 0
-    for c in range(C):
-        values, inverse = np.unique(bits[:, c], return_inverse=True)
-        distinct.append(values)
-        where.append(inverse.reshape(-1) + start)
-        start += len(values)
-    text = np.array(float_reprs(np.concatenate(distinct).view(np.float64)), dtype=object)
-    columns: list[list[str]] = [text[w].tolist() for w in where]
-    return "".join([",".join(row) + "\r\n" for row in zip(*columns, strict=True)])
+    return csv_table(table)

@@ -19,7 +19,7 @@ import numpy as np
 from isocert.errors import IsocertError
 from isocert.evidence.nearest import nearest_distances
 from isocert.human import HumanSamples
-from isocert.jobs.float_text import float_reprs
+from isocert.jobs.float_text import csv_table
 from isocert.model.build import Cell
 from isocert.safety.covering import CoveringCache, Key, NormalisedCovering
 from isocert.sim.loop import HumanTrack, Plant
@@ -57,7 +57,7 @@ def warm_up(s: RunSetup) -> dict[Key, NormalisedCovering]:
     The step uses a cache of its own (same disk store, the plan's coverings copied in), so
     the plan's cache holds only what the runs need; returns the coverings it built."""
     nearest_distances(np.zeros((1, 3)), np.zeros((1, 3)))  # path_deviation's kernel, once
-    float_reprs(np.ones(1))  # timeseries.csv's
+    csv_table(np.ones((1, 1)))  # timeseries.csv's
     filtered = [g for name, g in s.runs if s.methods[name].filtered]
     if not filtered or s.cell.spec.safety.filter != "zcbf":
         return {}
