@@ -47,16 +47,19 @@ def csv_table(table: FloatArray, sep: str = ",", end: str = "\r\n") -> str:
     if T == 0:
         return ""
     fast, digits = written_from_integers(x)
-    # every other value by repr, each distinct one (by its bits) once, into a pool of text
-    slow = np.flatnonzero(~fast.reshape(-1))
+    # every other value by repr, each distinct one (by its bits) once, into a pool of text;
+    # +0.0 (the flags, the zeros of a still series), the most frequent, is the pool's first
+    bits = x.reshape(-1).view(np.int64)
     slot = np.full(T * C, -1, dtype=np.int64)
-    distinct, where = np.unique(x.reshape(-1)[slow].view(np.int64), return_inverse=True)
-    slot[slow] = where.reshape(-1)
-    texts = [repr(v).encode("ascii") for v in distinct.view(np.float64).tolist()]
+    slot[bits == 0] = 0
+    slow = np.flatnonzero(~fast.reshape(-1) & (bits != 0))
+    distinct, where = np.unique(bits[slow], return_inverse=True)
+    slot[slow] = where.reshape(-1) + 1
+    texts = [b"0.0"] + [repr(v).encode("ascii") for v in distinct.view(np.float64).tolist()]
     starts = np.zeros(len(texts) + 1, dtype=np.int64)
     starts[1:] = np.cumsum([len(t) for t in texts])
-    pool = np.frombuffer(b"".join(texts), dtype=np.uint8) if texts else np.zeros(0, np.uint8)
-    widest = max(_WIDTH, *(len(t) for t in texts)) if texts else _WIDTH
+    pool = np.frombuffer(b"".join(texts), dtype=np.uint8)
+    widest = max(_WIDTH, *(len(t) for t in texts))
     marks = np.frombuffer((sep + end).encode("ascii"), dtype=np.uint8)
     out = np.empty(T * (C * (widest + 1) + 2), dtype=np.uint8)
     n = _write_table(digits.reshape(T, C), x < 0.0, slot.reshape(T, C), pool, starts, marks, out)
