@@ -66,7 +66,7 @@ def csv_table(table: FloatArray, sep: str = ",", end: str = "\r\n") -> str:
     return out[:n].tobytes().decode("ascii")
 
 
-def written_from_integers(x: FloatArray) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+def written_from_integers(x: FloatArray) -> tuple[NDArray[np.bool_], NDArray[np.uint64]]:
     """Each of x's shape: True where x is a value of the fast path (module doc), and its
     |N| (0 elsewhere)."""
     with np.errstate(invalid="ignore", over="ignore"):
@@ -74,40 +74,43 @@ def written_from_integers(x: FloatArray) -> tuple[NDArray[np.bool_], NDArray[np.
         magnitude = np.abs(scaled)
         fast = np.isfinite(scaled) & (magnitude >= _LOW) & (magnitude < _HIGH)
         fast &= (scaled / _SCALE) == x
-    return fast, np.where(fast, magnitude, 0.0).astype(np.int64)
+    return fast, np.where(fast, magnitude, 0.0).astype(np.uint64)
+
+
+_U = np.uint64  # unsigned: a division by a constant compiles to a multiplication
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _put(a: int, negative: bool, out: NDArray[np.uint8], pos: int) -> int:
+def _put(a: np.uint64, negative: bool, out: NDArray[np.uint8], pos: int) -> int:
     """Write |N| = a as [-]I.F at ``out[pos:]`` (I = a // 1e9 without leading zeros, F its 9
     decimals without trailing zeros, one at least); returns the position after it."""
-    whole, frac = a // 1000000000, a % 1000000000
+    whole, frac = a // _U(1000000000), a % _U(1000000000)
     if negative:
         out[pos] = 45  # '-'
         pos += 1
-    width, power = 1, 10
+    width, power = 1, _U(10)
     while power <= whole:
         width += 1
-        power *= 10
+        power *= _U(10)
     for j in range(width - 1, -1, -1):
-        out[pos + j] = 48 + whole % 10
-        whole //= 10
+        out[pos + j] = _U(48) + whole % _U(10)
+        whole //= _U(10)
     pos += width
     out[pos] = 46  # '.'
     pos += 1
     last = 0
     for j in range(8, -1, -1):  # the decimals from the last: the first nonzero one ends F
-        digit = frac % 10
-        frac //= 10
-        if last == 0 and digit != 0:
+        digit = frac % _U(10)
+        frac //= _U(10)
+        if last == 0 and digit != _U(0):
             last = j
-        out[pos + j] = 48 + digit
+        out[pos + j] = _U(48) + digit
     return pos + last + 1
 
 
 @numba.njit(cache=True, nogil=True)
 def _write_table(
-    digits: NDArray[np.int64], negative: NDArray[np.bool_], slot: NDArray[np.int64],
+    digits: NDArray[np.uint64], negative: NDArray[np.bool_], slot: NDArray[np.int64],
     pool: NDArray[np.uint8], starts: NDArray[np.int64], marks: NDArray[np.uint8],
     out: NDArray[np.uint8],
 ) -> int:  # fmt: skip
