@@ -23,12 +23,13 @@ from numpy.typing import NDArray
 
 from isocert.errors import ModelError
 from isocert.evidence.nearest import nearest_distances
-from isocert.evidence.safeset_runs import pair_states
+from isocert.evidence.safeset_runs import safe_set_violations as safe_set_violations
+from isocert.evidence.safeset_runs import (
+    safe_set_violations_by_step as safe_set_violations_by_step,
+)
 from isocert.evidence.sensing_checks import SensingBound as SensingBound
 from isocert.evidence.sensing_checks import sensing_bound_check as sensing_bound_check
 from isocert.human import HumanSamples
-from isocert.safety.filter import SafetyFilter
-from isocert.safety.safeset import safe_set_state
 from isocert.sim.loop import GEOM_SERIES_PREFIX, LINK_NORMAL_PREFIX, LINK_SERIES_PREFIX, RunLog
 from isocert.sim.timing import WAYPOINT_TOLERANCE_FRACTION as WAYPOINT_TOLERANCE_FRACTION
 from isocert.sim.timing import WAYPOINT_TOLERANCE_MAX_M as WAYPOINT_TOLERANCE_MAX_M
@@ -195,49 +196,6 @@ class Invariance:
 
     def to_json(self) -> dict[str, object]:
         return dict(vars(self))
-
-
-def safe_set_violations(
-    log: RunLog, safety: SafetyFilter
-) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.bool_]]:
-    """Per (step, pair): outside S (bool), the margin v_rel + B(d) [m/s], active (bool).
-
-    Each pair's steps at once (``safeset_runs.pair_states``: the numbers of
-    ``safe_set_violations_by_step``, which runs instead when a value would be refused)."""
-    T, P = log.d.shape
-    outside = np.zeros((T, P), dtype=bool)
-    margin = np.full((T, P), np.inf)
-    active = np.zeros((T, P), dtype=bool)
-    for p in range(P):
-        state = pair_states(
-            safety.settings, float(safety.pairs.v_pfl[p]), log.d[:, p], log.v_rel[:, p],
-            log.v_max[:, p], log.a_max[:, p],
-        )  # fmt: skip
-        if state is None:  # fail closed: the reference raises the error that names the value
-            return safe_set_violations_by_step(log, safety)
-        active[:, p] = state.active
-        outside[:, p] = state.outside
-        margin[:, p] = np.where(state.active, state.margin_m_s, np.inf)
-    return outside, margin, active
-
-
-def safe_set_violations_by_step(
-    log: RunLog, safety: SafetyFilter
-) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.bool_]]:
-    """``safe_set_violations`` one safe set per step and pair (the reference)."""
-    T, P = log.d.shape
-    outside = np.zeros((T, P), dtype=bool)
-    margin = np.full((T, P), np.inf)
-    active = np.zeros((T, P), dtype=bool)
-    for p in range(P):  # one call per pair over every step: its sets differ step by step
-        sets = [
-            safety.safe_set(p, float(log.v_max[k, p]), float(log.a_max[k, p])) for k in range(T)
-        ]
-        state = safe_set_state(log.d[:, p], log.v_rel[:, p], sets)
-        active[:, p] = state.active
-        outside[:, p] = state.outside
-        margin[:, p] = np.where(state.active, state.margin_m_s, np.inf)
-    return outside, margin, active
 
 
 def _events(

@@ -1,4 +1,5 @@
-"""The run check "outside S" of one pair over every step of a run, as arrays.
+"""The run check "outside S" (``safe_set_violations``, re-exported by ``checks``): each
+pair over every step of a run, as arrays.
 
 ``checks.safe_set_violations`` asks, per step k and pair p, whether the true state
 (d, v_rel) lies in the safe set built from that step's true bounds v_max, a_max
@@ -22,8 +23,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from isocert.safety.filter import FilterSettings
-from isocert.safety.safeset import A_FLOOR, D_MAX_FACTOR, W_FLOOR
+from isocert.safety.filter import FilterSettings, SafetyFilter
+from isocert.safety.safeset import A_FLOOR, D_MAX_FACTOR, W_FLOOR, safe_set_state
+from isocert.sim.loop import RunLog
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -123,3 +125,46 @@ def pair_states(
     near = d <= d_max
     inside = near & (v >= -b)
     return PairStates(near, near & ~inside, v + b)
+
+
+def safe_set_violations(
+    log: RunLog, safety: SafetyFilter
+) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.bool_]]:
+    """Per (step, pair): outside S (bool), the margin v_rel + B(d) [m/s], active (bool).
+
+    Each pair's steps at once (``safeset_runs.pair_states``: the numbers of
+    ``safe_set_violations_by_step``, which runs instead when a value would be refused)."""
+    T, P = log.d.shape
+    outside = np.zeros((T, P), dtype=bool)
+    margin = np.full((T, P), np.inf)
+    active = np.zeros((T, P), dtype=bool)
+    for p in range(P):
+        state = pair_states(
+            safety.settings, float(safety.pairs.v_pfl[p]), log.d[:, p], log.v_rel[:, p],
+            log.v_max[:, p], log.a_max[:, p],
+        )  # fmt: skip
+        if state is None:  # fail closed: the reference raises the error that names the value
+            return safe_set_violations_by_step(log, safety)
+        active[:, p] = state.active
+        outside[:, p] = state.outside
+        margin[:, p] = np.where(state.active, state.margin_m_s, np.inf)
+    return outside, margin, active
+
+
+def safe_set_violations_by_step(
+    log: RunLog, safety: SafetyFilter
+) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.bool_]]:
+    """``safe_set_violations`` one safe set per step and pair (the reference)."""
+    T, P = log.d.shape
+    outside = np.zeros((T, P), dtype=bool)
+    margin = np.full((T, P), np.inf)
+    active = np.zeros((T, P), dtype=bool)
+    for p in range(P):  # one call per pair over every step: its sets differ step by step
+        sets = [
+            safety.safe_set(p, float(log.v_max[k, p]), float(log.a_max[k, p])) for k in range(T)
+        ]
+        state = safe_set_state(log.d[:, p], log.v_rel[:, p], sets)
+        active[:, p] = state.active
+        outside[:, p] = state.outside
+        margin[:, p] = np.where(state.active, state.margin_m_s, np.inf)
+    return outside, margin, active
