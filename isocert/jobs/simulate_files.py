@@ -19,6 +19,7 @@ import numpy as np
 
 from isocert.files import atomic_open, atomic_write
 from isocert.human import HumanSamples
+from isocert.jobs.float_text import csv_table
 from isocert.model.build import Cell
 from isocert.sim.loop import LINK_NORMAL_PREFIX, RunLog
 
@@ -195,9 +196,9 @@ def _timeseries_text(
 def csv_rows(table: np.ndarray) -> str:
     """The rows ``csv.writer(...).writerows(table.tolist())`` writes for a float table
     (T, C): each value as ``repr`` (what the writer writes for a float, never quoted),
-    joined by ``,``, each row ended by CR LF. Each column's distinct values (by their
-    bits: 0.0 and -0.0 stay apart) are formatted once, so a column that holds still costs
-    one ``repr``."""
+    joined by ``,``, each row ended by CR LF: ``float_text.csv_table``, which writes the
+    values rounded to 9 decimals from integers and gives each distinct other value (by its
+    bits: 0.0 and -0.0 stay apart) to ``repr`` once."""
     if table.ndim != 2 or table.dtype != np.float64:
         raise ValueError(f"a (T, C) float64 table is needed, got {table.dtype} {table.shape}")
     T, C = int(table.shape[0]), int(table.shape[1])
@@ -205,11 +206,4 @@ def csv_rows(table: np.ndarray) -> str:
         return ""
     if C == 0:
         return "\r\n" * T  # what the writer writes for an empty row
-    bits = np.ascontiguousarray(table).view(np.int64)
-    columns: list[list[str]] = []
-    for c in range(C):
-        distinct, where = np.unique(bits[:, c], return_inverse=True)
-        # repr of a list formats every float as repr does, in C
-        text = repr(distinct.view(np.float64).tolist())[1:-1].split(", ")
-        columns.append(np.array(text, dtype=object)[where.reshape(-1)].tolist())
-    return "".join([",".join(row) + "\r\n" for row in zip(*columns, strict=True)])
+    return csv_table(table)
