@@ -1,39 +1,46 @@
-"""The PyBullet logging hook per step: the plain per-step calls against ``world_log``'s hook.
+"""The PyBullet logging hook per step, old code against new on the same recorded steps.
 
-Same seeded UR5 random walk for every variant (one process, interleaved in rounds; the
-machine is shared, read the ratios):
+1. Records every ``on_step(k, q)`` of the five PyBullet runs of ``isocert simulate
+   cells/ur5_paper.yaml --gamma 1 15`` (the executed q of each step and the run's TRUE human
+   positions; the q do not depend on the hook), plus two synthetic UR5 scenes: ``near`` (the
+   person within 0.5 m of the arm, as in the paper cell: the broad phase can skip nothing)
+   and ``crossing`` (the person comes from 1.5 m, crosses the arm and leaves).
+2. Replays them in fresh processes, alternating the old code (``--old DIR``, else
+   ``git archive <--old-ref>`` of this repository: its ``isocert`` on ``PYTHONPATH``) and
+   this worktree's, ``--rounds`` times each, every call of the hook timed (wall and CPU).
+3. Prints JSON: per recorded run and in total, the median us per step of each side over
+   the rounds (``*_cpu_us``: process CPU time), ``old_over_new``, the hook's region
+   queries made and skipped, and whether the two sides logged the same bits (SHA-256 of
+   every distance and normal row).
 
-- ``plain``: what the hook did before: ``set_configuration``, ``move_human``,
-  ``link_distances`` every step;
-- ``hook``: ``world_logger`` without its broad phase (rows filled in place);
-- ``broad_phase``: ``world_logger`` as ``isocert simulate`` runs it.
-
-Two scenes: ``near`` (the person within 0.5 m of the arm, as in the paper cell: the broad
-phase can skip nothing) and ``crossing`` (the person comes from 1.5 m, crosses and leaves).
-Prints JSON: median us per step over rounds, the spread, and the share of skipped queries.
-
-    .venv/bin/python benchmarks/world_log.py [--steps 3000] [--rounds 5]
+    .venv/bin/python benchmarks/world_log.py [--rounds 5] [--old DIR | --old-ref main]
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from isocert.model.robot import RobotModel
-from isocert.sim.world import PyBulletWorld
-from isocert.sim.world_log import world_logger
-
 REPO = Path(__file__).resolve().parents[1]
+CELL = REPO / "cells" / "ur5_paper.yaml"
 Q0 = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
+SCENE_STEPS = 3000
 
 
 def _scene(steps: int, near: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A seeded UR5 random walk (T, 6) rad and one sphere's centres (T, 1, 3) m."""
     rng = np.random.default_rng(1)
     qdot = np.cumsum(rng.normal(0.0, 0.05, (steps, 6)), axis=0).clip(-1.0, 1.0)
     q = Q0 + np.cumsum(qdot * 0.002, axis=0)
@@ -46,50 +53,174 @@ def _scene(steps: int, near: bool) -> tuple[np.ndarray, np.ndarray]:
     return q, centres
 
 
-def _plain(world: PyBulletWorld, q: np.ndarray, c: np.ndarray) -> float:
-    t0 = time.perf_counter()
-    for k in range(q.shape[0]):
-        world.set_configuration(q[k])
-        world.move_human(c[k])
-        world.link_distances()
-    return (time.perf_counter() - t0) / q.shape[0] * 1e6
+def record(path: Path) -> None:
+    """The recorded runs into ``path`` (.npz): per run ``<name>.k``, ``.q``, ``.positions``,
+    ``.broad`` (the broad phase on?) and ``.max_distance``."""
+    from isocert.jobs.simulate import simulate_cell
+    from isocert.model.build import load_cell
+    from isocert.sim import world_log
+
+    runs: list[dict[str, Any]] = []
+    init, call = world_log.WorldLogger.__init__, world_log.WorldLogger.__call__
+
+    def recording_init(self: Any, world: Any, positions: Any, md: float, n: Any, b: bool) -> None:
+        init(self, world, positions, md, n, b)
+        self._rec = {"positions": positions.copy(), "broad": b, "max_distance": md, "k": []}
+        self._rec["q"] = []
+        runs.append(self._rec)
+
+    def recording_call(self: Any, k: int, q: Any) -> None:
+        self._rec["k"].append(k)
+        self._rec["q"].append(np.array(q, dtype=np.float64))
+        call(self, k, q)
+
+    world_log.WorldLogger.__init__ = recording_init  # type: ignore[method-assign,assignment]
+    world_log.WorldLogger.__call__ = recording_call  # type: ignore[method-assign]
+    try:
+        result = simulate_cell(load_cell(CELL), gammas=[1.0, 15.0], workers=1)
+    finally:
+        world_log.WorldLogger.__init__ = init  # type: ignore[method-assign]
+        world_log.WorldLogger.__call__ = call  # type: ignore[method-assign]
+    arrays: dict[str, np.ndarray] = {}
+    for run, r in zip(result.runs, runs, strict=True):
+        name = run.name
+        arrays |= {
+            f"{name}.k": np.array(r["k"]), f"{name}.q": np.array(r["q"]),
+            f"{name}.positions": r["positions"], f"{name}.broad": np.array(r["broad"]),
+            f"{name}.max_distance": np.array(r["max_distance"]),
+        }  # fmt: skip
+    for scene in ("near", "crossing"):
+        q, c = _scene(SCENE_STEPS, scene == "near")
+        arrays |= {
+            f"scene_{scene}.k": np.arange(SCENE_STEPS), f"scene_{scene}.q": q,
+            f"scene_{scene}.positions": c, f"scene_{scene}.broad": np.array(True),
+            f"scene_{scene}.max_distance": np.array(0.5),
+        }  # fmt: skip
+    np.savez(path, **arrays)  # type: ignore[arg-type]
 
 
-def _hook(world: PyBulletWorld, q: np.ndarray, c: np.ndarray, broad: bool) -> tuple[float, float]:
-    on_step, _ = world_logger(world, c, normals=np.zeros((q.shape[0], 1, 10, 3)), broad_phase=broad)
-    t0 = time.perf_counter()
-    for k in range(q.shape[0]):
-        on_step(k, q[k])
-    us = (time.perf_counter() - t0) / q.shape[0] * 1e6
-    total = on_step.queries + on_step.skipped  # type: ignore[attr-defined]
-    return us, on_step.skipped / total  # type: ignore[attr-defined]
+def replay(path: Path) -> dict[str, Any]:
+    """Every recorded run through a fresh ``world_logger`` of the imported isocert: us per
+    step (wall, CPU), queries, skipped, and the SHA-256 of the distance and normal rows."""
+    from isocert.model.build import load_cell
+    from isocert.model.robot import RobotModel
+    from isocert.sim.world import PyBulletWorld
+    from isocert.sim.world_log import world_logger
+
+    data = np.load(path)
+    names = sorted({key.rsplit(".", 1)[0] for key in data.files})
+    cell = load_cell(CELL)
+    out: dict[str, Any] = {}
+    for name in names:
+        if name.startswith("scene_"):
+            robot = RobotModel.from_urdf(REPO / "cells" / "robots" / "ur5.urdf")
+            world = PyBulletWorld(robot, [0.05], dt=0.002, gravity=False)
+        else:  # the paper cell's kinematic mode: a world without gravity
+            world = PyBulletWorld.from_cell(cell, gravity=False)
+        with world:
+            ks, qs = data[f"{name}.k"].tolist(), list(data[f"{name}.q"])
+            positions = data[f"{name}.positions"]
+            normals = np.zeros((positions.shape[0], world.n_regions, len(world.link_names), 3))
+            on_step, series = world_logger(
+                world, positions, max_distance=float(data[f"{name}.max_distance"]),
+                normals=normals, broad_phase=bool(data[f"{name}.broad"]),
+            )  # fmt: skip
+            c0, t0 = time.process_time(), time.perf_counter()
+            for k, q in zip(ks, qs, strict=True):
+                on_step(k, q)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            digest = hashlib.sha256(series.tobytes() + normals.tobytes()).hexdigest()
+            out[name] = {
+                "steps": len(ks), "wall_s": wall, "cpu_s": cpu, "sha256": digest,
+                "queries": on_step.queries, "skipped": on_step.skipped,  # type: ignore[attr-defined]
+            }  # fmt: skip
+    return out
+
+
+def _old_tree(ref: str, into: Path) -> Path:
+    blob = subprocess.run(
+        ["git", "-C", str(REPO), "archive", ref, "isocert", "body_regions", "cells"],
+        check=True, capture_output=True,
+    ).stdout  # fmt: skip
+    with tarfile.open(fileobj=BytesIO(blob)) as tar:
+        tar.extractall(into, filter="data")
+    return into
+
+
+def _replay_in(tree: Path, path: Path) -> dict[str, Any]:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    done = subprocess.run(
+        [sys.executable, __file__, "--replay", str(path)],
+        check=True, capture_output=True, text=True, env=env, cwd=tempfile.gettempdir(),
+    )  # fmt: skip
+    result: dict[str, Any] = json.loads(done.stdout)
+    return result
+
+
+def _summary(old: list[dict[str, Any]], new: list[dict[str, Any]]) -> dict[str, Any]:
+    def med(rounds: list[dict[str, Any]], name: str, key: str) -> float:
+        values = [r[name][key] / r[name]["steps"] for r in rounds]
+        return float(np.median(values) * 1e6)
+
+    out: dict[str, Any] = {}
+    for name in new[0]:
+        row = {"steps": new[0][name]["steps"]}
+        for side, rounds in (("old", old), ("new", new)):
+            row[f"{side}_us"] = round(med(rounds, name, "wall_s"), 2)
+            row[f"{side}_cpu_us"] = round(med(rounds, name, "cpu_s"), 2)
+            row[f"{side}_queries"] = rounds[0][name]["queries"]
+            row[f"{side}_skipped"] = rounds[0][name]["skipped"]
+        row["old_over_new"] = round(row["old_us"] / row["new_us"], 3)
+        row["old_over_new_cpu"] = round(row["old_cpu_us"] / row["new_cpu_us"], 3)
+        shas = {r[name]["sha256"] for r in old + new}
+        row["same_rows"] = len(shas) == 1
+        out[name] = row
+    paper = [n for n in new[0] if not n.startswith("scene_")]
+
+    def total(rounds: list[dict[str, Any]], key: str) -> float:
+        per_round = [sum(r[n][key] for n in paper) for r in rounds]
+        steps: int = sum(new[0][n]["steps"] for n in paper)
+        return float(np.median(per_round)) / steps * 1e6
+
+    t = {f"{s}_{k}": round(total(r, f"{k}_s"), 2) for s, r in (("old", old), ("new", new))
+         for k in ("wall", "cpu")}  # fmt: skip
+    t["old_over_new"] = round(t["old_wall"] / t["new_wall"], 3)
+    t["old_over_new_cpu"] = round(t["old_cpu"] / t["new_cpu"], 3)
+    t["same_rows"] = all(out[n]["same_rows"] for n in paper)
+    out["paper_cell_total_us_per_step"] = t
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--old", type=Path, default=None, help="a tree holding the old isocert")
+    parser.add_argument("--old-ref", default="main", help="git ref of the old code (no --old)")
+    parser.add_argument("--replay", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    robot = RobotModel.from_urdf(REPO / "cells" / "robots" / "ur5.urdf")
-    out: dict[str, Any] = {}
-    with PyBulletWorld(robot, [0.05], dt=0.002, gravity=False) as world:
-        for scene in ("near", "crossing"):
-            q, c = _scene(args.steps, scene == "near")
-            rows: dict[str, list[float]] = {"plain": [], "hook": [], "broad_phase": []}
-            skipped = 0.0
-            for _ in range(args.rounds):
-                rows["plain"].append(_plain(world, q, c))
-                rows["hook"].append(_hook(world, q, c, False)[0])
-                us, skipped = _hook(world, q, c, True)
-                rows["broad_phase"].append(us)
-            med = {k: float(np.median(v)) for k, v in rows.items()}
-            out[scene] = {
-                **{f"{k}_median_us": round(v, 1) for k, v in med.items()},
-                **{f"{k}_spread_us": round(float(np.ptp(rows[k])), 1) for k in rows},
-                "skipped_share": round(skipped, 3),
-                "plain_over_broad_phase": round(med["plain"] / med["broad_phase"], 2),
-            }
-    print(json.dumps({"benchmark": "world_log", "steps": args.steps, **out}, indent=2))
+    if args.replay is not None:
+        print(json.dumps(replay(args.replay), allow_nan=False))
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        steps = Path(tmp) / "steps.npz"
+        record(steps)
+        old_tree = args.old or _old_tree(args.old_ref, Path(tmp) / "old")
+        old: list[dict[str, Any]] = []
+        new: list[dict[str, Any]] = []
+        for i in range(args.rounds):  # alternated, the first side changing every round
+            sides = [(old_tree, old), (REPO, new)]
+            for tree, rounds in sides if i % 2 == 0 else sides[::-1]:
+                rounds.append(_replay_in(tree, steps))
+    result = {
+        "benchmark": "world_log",
+        "cell": "cells/ur5_paper.yaml --gamma 1 15 (PyBullet, kinematic mode)",
+        "old": str(args.old or args.old_ref),
+        "rounds": args.rounds,
+        "cpus": os.cpu_count(),
+        "runs": _summary(old, new),
+    }
+    print(json.dumps(result, indent=2, allow_nan=False))
 
 
 if __name__ == "__main__":

@@ -22,11 +22,22 @@ the URDF shapes (Bullet's default 1 mm margin would make every distance 1 mm sho
 
 Every PyBullet call names its ``physicsClientId``: worlds are independent and may coexist.
 A world is not thread-safe. Units: SI (m, s, rad, N m; m and N for prismatic joints).
+
+Repeated queries. A world remembers the rows of its distance queries (``closest_link_rows``)
+until its robot next changes (any reset or simulation step through its methods: their
+PyBullet calls are the only ones that move the robot). A query of the same region, sphere
+centre (the same bits) and distances while the robot has not changed returns the rows it
+returned before, without asking PyBullet again: PyBullet's answer depends only on the
+transforms of the robot's links and of the sphere (each query runs a fresh collision
+algorithm), and those are the same. A sphere is not reset to the position it already has.
+Code that moves the robot or a sphere with PyBullet directly (not through this class) must
+call ``forget`` afterwards.
 """
 
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
@@ -69,6 +80,13 @@ SOLVER_ITERATIONS = 500
 #: A motor whose torque reaches this fraction of its limit counts as saturated.
 SATURATION_FRACTION = 0.999
 _MODES: tuple[Mode, ...] = ("kinematic", "dynamic")
+#: Rows ``closest_link_rows`` keeps for one state of the robot (then it queries every time).
+MEMO_LIMIT = 1 << 14
+_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+_CENTRE = struct.Struct("3d")
+
+#: One query's result: (nearest distance m, (L,) distances and (L, 3) normals as float64 bytes).
+Rows = tuple[float, bytes, bytes]
 
 
 def _frozen(a: FloatArray) -> FloatArray:
@@ -121,6 +139,8 @@ class PyBulletWorld:
         # the per-step logger need not ask PyBullet for its joint states; as a list of
         # floats, which compares as np.array_equal does (NaN unequal) at a tenth of its cost.
         self._held_q: list[float] | None = None
+        # rows of queries at the robot's current state, by (region, max, reach, centre bytes)
+        self._memo: dict[tuple[int, float, float, bytes], Rows] = {}
         self._cid: int | None = int(pb.connect(pb.DIRECT))
         if self._cid < 0:
             self._cid = None
@@ -208,6 +228,9 @@ class PyBulletWorld:
             pb.setCollisionFilterGroupMask(sphere, -1, 0, 0, physicsClientId=cid)
             spheres.append(int(sphere))
         self._spheres = tuple(spheres)
+        L = len(self._link_names)
+        self._pack_d, self._pack_n = struct.Struct(f"{L}d"), struct.Struct(f"{3 * L}d")
+        self._placed: list[list[float] | None] = [None] * len(spheres)  # centres set, m
         self.last_normals: FloatArray = _frozen(np.zeros((len(spheres), len(self._link_names), 3)))
         self.move_human(np.tile([0.0, 0.0, 1e3], (len(spheres), 1)))  # far until told
 
@@ -299,6 +322,7 @@ class PyBulletWorld:
         qv = self._vector(q, "q")
         qd = np.zeros(self._n) if qdot is None else self._vector(qdot, "qdot")
         self._held_q = None
+        self._memo.clear()
         pb.resetJointStatesMultiDof(
             self._body,
             list(self._joints),
@@ -310,8 +334,19 @@ class PyBulletWorld:
 
     def set_configuration_unchecked(self, q: FloatArray) -> None:
         """``set_configuration(q)`` (qdot = 0) for a q (n,) rad the caller has checked."""
+        self._reset_to(q.tolist())
+
+    def hold(self, values: list[float]) -> None:
+        """Bring the actuated joints to ``values`` (n floats, rad; qdot = 0) unless the
+        world already holds them (``holds``): a reset would erase the velocities of the
+        dynamic plant's joints. No checks (the caller checked n finite values); the world
+        keeps the list: do not change it."""
+        if values != self._held_q:
+            self._reset_to(values)
+
+    def _reset_to(self, values: list[float]) -> None:
         self._held_q = None
-        values = q.tolist()
+        self._memo.clear()
         pb.resetJointStatesMultiDof(
             self._body,
             self._joint_list,
@@ -320,6 +355,13 @@ class PyBulletWorld:
             physicsClientId=self._cid,
         )
         self._held_q = values
+
+    def forget(self) -> None:
+        """Forget what the world knows of its state (held joints, sphere centres, remembered
+        query rows); for code that moved the robot or a sphere through PyBullet directly."""
+        self._held_q = None
+        self._memo.clear()
+        self._placed = [None] * len(self._spheres)
 
     def holds(self, q: FloatArray) -> bool:
         """True when the actuated joints are known to be at q (n,) rad: the world was last
@@ -347,9 +389,17 @@ class PyBulletWorld:
 
     def move_human_unchecked(self, positions: FloatArray) -> None:
         """``move_human`` without the checks, for a caller that checked all positions once."""
-        cid = self._cid
-        for sphere, c in zip(self._spheres, positions.tolist(), strict=True):
-            pb.resetBasePositionAndOrientation(sphere, c, (0.0, 0.0, 0.0, 1.0), physicsClientId=cid)
+        for r, c in enumerate(positions.tolist()):
+            self._place(r, c)
+
+    def _place(self, region: int, centre: list[float]) -> None:
+        """Sphere ``region``'s centre to ``centre`` (3 floats, m), unless it is there."""
+        if centre != self._placed[region]:
+            self._placed[region] = None
+            pb.resetBasePositionAndOrientation(
+                self._spheres[region], centre, _IDENTITY, physicsClientId=self._cid
+            )
+            self._placed[region] = centre
 
     def distances(self, max_distance: float = DEFAULT_MAX_DISTANCE_M) -> FloatArray:
         """(R,) m: per region, the minimum signed distance between any robot link's collision
@@ -377,19 +427,44 @@ class PyBulletWorld:
         normals: FloatArray,
     ) -> float:  # fmt: skip
         """Fill ``out`` (L,) m with the signed distance of every link to sphere ``region``
-        (``max_distance`` where farther) and ``normals`` (L, 3) with the contact normals
-        (sphere toward link; 0 where farther), from one query out to ``query_distance``
-        (>= max_distance). Returns the smallest distance found, ``query_distance`` if none:
-        every link is at least that far. No argument checks (callers check once)."""
-        nearest = query_distance
+        at its current centre (``max_distance`` where farther) and ``normals`` (L, 3) with
+        the contact normals (sphere toward link; 0 where farther), from one query out to
+        ``query_distance`` (>= max_distance; ``closest_link_rows``). Returns the smallest
+        distance found, ``query_distance`` if none: every link is at least that far. No
+        argument checks (callers check once)."""
+        centre = self._placed[region]
+        if centre is None:  # never moved through this class: ask PyBullet where it is
+            pos = pb.getBasePositionAndOrientation(self._spheres[region], physicsClientId=self._cid)
+            centre = self._placed[region] = list(pos[0])
+        nearest, d, n = self.closest_link_rows(region, centre, max_distance, query_distance)
+        out[:] = np.frombuffer(d)
+        normals[:] = np.frombuffer(n).reshape(-1, 3)
+        return nearest
+
+    def closest_link_rows(
+        self, region: int, centre: list[float], max_distance: float, query_distance: float
+    ) -> Rows:
+        """Sphere ``region`` at ``centre`` (3 floats, m): (the smallest distance found, m,
+        ``query_distance`` if none; the (L,) distances of every link, m, ``max_distance``
+        where farther; the (L, 3) contact normals, sphere toward link, 0 where farther), the
+        two rows as float64 bytes in ``link_names`` order, from one PyBullet query out to
+        ``query_distance`` (>= max_distance), or the rows of the same query at the robot's
+        current state (module doc). Per link the first nearest point counts. No argument
+        checks (callers check once): the world keeps ``centre``, do not change it."""
+        key = (region, max_distance, query_distance, _CENTRE.pack(*centre))
+        memo = self._memo
+        hit = memo.get(key)
+        if hit is not None:
+            return hit
+        self._place(region, centre)
         # each point: linkIndexA is field 3 (-1 = base), contactNormalOnB field 7 (from the
-        # sphere toward the robot), contactDistance field 8; per link the first nearest
-        # point counts (kept in Python lists, written to the arrays once)
+        # sphere toward the robot), contactDistance field 8
         points = pb.getClosestPoints(
             self._body, self._spheres[region], query_distance, physicsClientId=self._cid
         )
-        best = [max_distance] * out.shape[0]
-        normal: dict[int, tuple[float, float, float]] = {}
+        nearest = query_distance
+        best = [max_distance] * len(self._link_names)
+        flat = [0.0] * (3 * len(best))
         for p in points:
             dist = p[8]
             if dist < nearest:
@@ -397,12 +472,11 @@ class PyBulletWorld:
             col = p[3] + 1
             if dist < best[col]:
                 best[col] = dist
-                normal[col] = p[7]
-        out[:] = best
-        normals.fill(0.0)
-        for col, n in normal.items():
-            normals[col] = n
-        return float(nearest)
+                flat[3 * col : 3 * col + 3] = p[7]
+        rows = (float(nearest), self._pack_d.pack(*best), self._pack_n.pack(*flat))
+        if len(memo) < MEMO_LIMIT:
+            memo[key] = rows
+        return rows
 
     def drive(self, target_velocity: ArrayLike) -> JointState:
         """One ``stepSimulation`` with the actuated joints' velocity motors at target_velocity
@@ -420,6 +494,7 @@ class PyBulletWorld:
             physicsClientId=cid,
         )
         self._held_q = None
+        self._memo.clear()
         pb.stepSimulation(physicsClientId=cid)
         after = self.state()
         self._held_q = after.q.tolist()

@@ -24,6 +24,7 @@ simulation, whose position motors let them sag) every step is queried.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -78,7 +79,9 @@ BROAD_PHASE_MARGIN_M = 1e-3
 class WorldLogger:
     """The ``on_step(k, q)`` hook of ``world_logger`` with its broad phase (module doc).
 
-    ``queries`` and ``skipped`` count region queries made and skipped."""
+    ``queries`` and ``skipped`` count region queries made and skipped (a query the world
+    answers from its remembered rows, ``PyBulletWorld.closest_link_rows``, counts as made).
+    Rows are written through byte views of ``series`` and ``normals`` (C-contiguous)."""
 
     def __init__(
         self,
@@ -92,7 +95,12 @@ class WorldLogger:
         T, R, L = positions.shape[0], world.n_regions, len(world.link_names)
         self.series = np.full((T, R, L), np.nan)
         self.normals = normals
-        self._scratch = np.empty((R, L, 3))
+        self._T, self._shape = T, (world.n,)
+        self._series_bytes = self.series.data.cast("B")
+        self._normal_bytes = None if normals is None else normals.data.cast("B")
+        self._row, self._normal_row = 8 * L, 24 * L  # bytes per region
+        self._far = struct.pack(f"{R * L}d", *([max_distance] * (R * L)))  # a skipped step
+        self._zeros = bytes(24 * R * L)
         self.lever = lever_arms(world) if broad_phase else None
         self.query_distance = max_distance + (
             BROAD_PHASE_REACH_M if self.lever is not None else 0.0
@@ -102,53 +110,66 @@ class WorldLogger:
         self._c0 = np.zeros((R, 3))
         self._d0 = np.full(R, -math.inf)  # no query yet: never skip
         self._d0_list = [math.inf] * R  # unknown: the first query reaches farther
-        self._no_skip = [False] * R
         self.queries = 0
         self.skipped = 0
 
     def __call__(self, k: int, q: FloatArray) -> None:
-        T = self.positions.shape[0]
+        T = self._T
         if not 0 <= k < T:
             raise ModelError(f"step {k} is outside the {T} steps of human motion given")
         q = np.asarray(q, dtype=np.float64)
-        if q.shape != (self.world.n,) or not math.isfinite(q.dot(q)):
-            raise ModelError(f"q must be {self.world.n} finite joint positions, got {q.tolist()}")
-        world, centres = self.world, self.positions[k]
-        row = self.series[k]
-        normals = self._scratch if self.normals is None else self.normals[k]
-        lever = self.lever
+        values = q.tolist()
+        if q.shape != self._shape or not math.isfinite(sum(values)):
+            raise ModelError(f"q must be {self.world.n} finite joint positions, got {values}")
+        lever, d0, threshold = self.lever, self._d0_list, self._threshold
+        R = len(d0)
+        skip: list[bool] | None = None
         # the bound can only skip a region last seen beyond the threshold
-        if lever is not None and max(self._d0_list) > self._threshold:
+        if lever is not None and max(d0) > threshold:
+            centres = self.positions[k]
             moved = np.abs(q - self._q0) @ lever  # (R,) m of robot motion since each query
             shift = np.sqrt(((centres - self._c0) ** 2).sum(axis=1))
-            skip = ((self._d0 - moved - shift) > self._threshold).tolist()
+            skip = ((self._d0 - moved - shift) > threshold).tolist()
             if all(skip):
-                row.fill(self.max_distance)
-                normals.fill(0.0)
-                self.skipped += len(skip)
+                self._write_far(k, 0, R)
+                self.skipped += R
                 return
-        else:
-            skip = self._no_skip
-        if not world.holds(q):
-            world.set_configuration_unchecked(q)
-        world.move_human_unchecked(centres)
-        for r in range(world.n_regions):
-            if skip[r]:
-                row[r] = self.max_distance
-                normals[r] = 0.0
+        world, max_distance = self.world, self.max_distance
+        world.hold(values)
+        series, normals = self._series_bytes, self._normal_bytes
+        dn, nn = self._row, self._normal_row
+        at, nat = k * R * dn, k * R * nn
+        for r, centre in enumerate(self.positions[k].tolist()):
+            if skip is not None and skip[r]:
+                self._write_far(k, r, r + 1)
                 self.skipped += 1
-                continue
-            # Only a region seen beyond max_distance last time is asked farther out: for a
-            # near one, no bound could skip the next step anyway.
-            reach = (
-                self.query_distance if self._d0_list[r] >= self.max_distance else self.max_distance
-            )
-            self._d0[r] = self._d0_list[r] = world.closest_links(
-                r, self.max_distance, reach, row[r], normals[r]
-            )
-            self._q0[r] = q
-            self._c0[r] = centres[r]
-            self.queries += 1
+            else:
+                # Only a region seen beyond max_distance last time is asked farther out: for
+                # a near one, no bound could skip the next step anyway.
+                reach = self.query_distance if d0[r] >= max_distance else max_distance
+                nearest, d, n = world.closest_link_rows(r, centre, max_distance, reach)
+                series[at : at + dn] = d
+                if normals is not None:
+                    normals[nat : nat + nn] = n
+                d0[r] = nearest
+                if nearest > threshold:  # a bound may skip it later (else never: module doc)
+                    self._d0[r] = nearest
+                    self._q0[r] = q
+                    self._c0[r] = centre
+                else:
+                    self._d0[r] = -math.inf
+                self.queries += 1
+            at += dn
+            nat += nn
+
+    def _write_far(self, k: int, first: int, stop: int) -> None:
+        """Rows of regions first..stop-1 at step k: ``max_distance``, zero normals."""
+        R, dn, nn = len(self._d0_list), self._row, self._normal_row
+        a, b = (k * R + first) * dn, (k * R + stop) * dn
+        self._series_bytes[a:b] = self._far[: b - a]
+        if self._normal_bytes is not None:
+            a, b = (k * R + first) * nn, (k * R + stop) * nn
+            self._normal_bytes[a:b] = self._zeros[: b - a]
 
 
 def world_logger(
@@ -178,6 +199,19 @@ def world_logger(
         raise ModelError("human positions must be finite (m)")
     if not (math.isfinite(max_distance) and max_distance > 0.0):
         raise ModelError(f"max_distance must be finite and > 0 m, got {max_distance}")
+    L = len(world.link_names)
+    if normals is not None and not (
+        isinstance(normals, np.ndarray)
+        and normals.shape == (positions.shape[0], world.n_regions, L, 3)
+        and normals.dtype == np.float64
+        and normals.flags.c_contiguous
+        and normals.flags.writeable
+    ):
+        raise ModelError(
+            f"normals must be a writable C-contiguous float64 array of shape "
+            f"({positions.shape[0]}, {world.n_regions}, {L}, 3), got "
+            f"{getattr(normals, 'shape', type(normals).__name__)}"
+        )
     logger = WorldLogger(world, positions, float(max_distance), normals, broad_phase)
     return logger, logger.series
 
