@@ -10,8 +10,10 @@
    this worktree's, ``--rounds`` times each, every call of the hook timed (wall and CPU).
 3. Prints JSON: per recorded run and in total, the median us per step of each side over
    the rounds (``*_cpu_us``: process CPU time), ``old_over_new``, the hook's region
-   queries made and skipped, and whether the two sides logged the same bits (SHA-256 of
-   every distance and normal row).
+   queries made and skipped, whether the two sides logged the same bits (SHA-256 of
+   every distance and normal row), and ``pybullet_floor_us``: the bare PyBullet calls of a
+   hook that queries every step (no memo, no broad phase, no point read), measured in the
+   new side's processes: what no change to the Python around them can go below.
 
     .venv/bin/python benchmarks/world_log.py [--rounds 5] [--old DIR | --old-ref main]
 """
@@ -19,6 +21,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import hashlib
 import json
 import os
@@ -125,16 +128,49 @@ def replay(path: Path) -> dict[str, Any]:
                 world, positions, max_distance=float(data[f"{name}.max_distance"]),
                 normals=normals, broad_phase=bool(data[f"{name}.broad"]),
             )  # fmt: skip
+            gc.collect()
+            gc.freeze()  # as a simulate worker does (jobs/simulate_pool.py)
             c0, t0 = time.process_time(), time.perf_counter()
             for k, q in zip(ks, qs, strict=True):
                 on_step(k, q)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            gc.unfreeze()
             digest = hashlib.sha256(series.tobytes() + normals.tobytes()).hexdigest()
             out[name] = {
                 "steps": len(ks), "wall_s": wall, "cpu_s": cpu, "sha256": digest,
                 "queries": on_step.queries, "skipped": on_step.skipped,  # type: ignore[attr-defined]
+                "floor_s": _floor(world, data[f"{name}.q"], positions[ks]),
             }  # fmt: skip
     return out
+
+
+def _floor(world: Any, q: np.ndarray, centres: np.ndarray) -> float:
+    """Seconds of the bare PyBullet calls of a hook that queries every region every step:
+    a joint reset where q changed, a sphere reset and one query out to 0.5 m per region,
+    nothing read from the points (the inputs prepared beforehand)."""
+    from isocert.sim.pybullet_quiet import pb
+
+    body, cid, joints = world.body_id, world.client_id, list(world.joint_indices)
+    zero = [[0.0] for _ in joints]
+    targets = [[[v] for v in row] for row in q.tolist()]
+    changed = [True] + [bool(np.any(a != b)) for a, b in zip(q[1:], q[:-1], strict=True)]
+    spheres = list(enumerate(world.sphere_ids))
+    steps = [[c[r] for r, _ in spheres] for c in centres.tolist()]
+    identity = (0.0, 0.0, 0.0, 1.0)
+    gc.collect()
+    gc.freeze()
+    t0 = time.perf_counter()
+    for target, change, cs in zip(targets, changed, steps, strict=True):
+        if change:
+            pb.resetJointStatesMultiDof(
+                body, joints, targetValues=target, targetVelocities=zero, physicsClientId=cid
+            )
+        for r, sphere in spheres:
+            pb.resetBasePositionAndOrientation(sphere, cs[r], identity, physicsClientId=cid)
+            pb.getClosestPoints(body, sphere, 0.5, physicsClientId=cid)
+    seconds = time.perf_counter() - t0
+    gc.unfreeze()
+    return seconds
 
 
 def _old_tree(ref: str, into: Path) -> Path:
@@ -171,6 +207,8 @@ def _summary(old: list[dict[str, Any]], new: list[dict[str, Any]]) -> dict[str, 
             row[f"{side}_cpu_us"] = round(med(rounds, name, "cpu_s"), 2)
             row[f"{side}_queries"] = rounds[0][name]["queries"]
             row[f"{side}_skipped"] = rounds[0][name]["skipped"]
+        floor = [r[name]["floor_s"] / r[name]["steps"] for r in new]
+        row["pybullet_floor_us"] = round(float(np.median(floor) * 1e6), 2)
         row["old_over_new"] = round(row["old_us"] / row["new_us"], 3)
         row["old_over_new_cpu"] = round(row["old_cpu_us"] / row["new_cpu_us"], 3)
         shas = {r[name]["sha256"] for r in old + new}
@@ -185,6 +223,7 @@ def _summary(old: list[dict[str, Any]], new: list[dict[str, Any]]) -> dict[str, 
 
     t = {f"{s}_{k}": round(total(r, f"{k}_s"), 2) for s, r in (("old", old), ("new", new))
          for k in ("wall", "cpu")}  # fmt: skip
+    t["pybullet_floor"] = round(total(new, "floor_s"), 2)
     t["old_over_new"] = round(t["old_wall"] / t["new_wall"], 3)
     t["old_over_new_cpu"] = round(t["old_cpu"] / t["new_cpu"], 3)
     t["same_rows"] = all(out[n]["same_rows"] for n in paper)

@@ -230,7 +230,7 @@ class PyBulletWorld:
         self._spheres = tuple(spheres)
         L = len(self._link_names)
         self._pack_d, self._pack_n = struct.Struct(f"{L}d"), struct.Struct(f"{3 * L}d")
-        self._placed: list[list[float] | None] = [None] * len(spheres)  # centres set, m
+        self._placed: list[bytes | None] = [None] * len(spheres)  # the centres' bits
         self.last_normals: FloatArray = _frozen(np.zeros((len(spheres), len(self._link_names), 3)))
         self.move_human(np.tile([0.0, 0.0, 1e3], (len(spheres), 1)))  # far until told
 
@@ -390,16 +390,17 @@ class PyBulletWorld:
     def move_human_unchecked(self, positions: FloatArray) -> None:
         """``move_human`` without the checks, for a caller that checked all positions once."""
         for r, c in enumerate(positions.tolist()):
-            self._place(r, c)
+            self._place(r, c, _CENTRE.pack(*c))
 
-    def _place(self, region: int, centre: list[float]) -> None:
-        """Sphere ``region``'s centre to ``centre`` (3 floats, m), unless it is there."""
-        if centre != self._placed[region]:
+    def _place(self, region: int, centre: list[float], bits: bytes) -> None:
+        """Sphere ``region``'s centre to ``centre`` (3 floats, m; ``bits`` their float64
+        bytes), unless it is there (the same bits: -0.0 is not 0.0 here)."""
+        if bits != self._placed[region]:
             self._placed[region] = None
             pb.resetBasePositionAndOrientation(
                 self._spheres[region], centre, _IDENTITY, physicsClientId=self._cid
             )
-            self._placed[region] = centre
+            self._placed[region] = bits
 
     def distances(self, max_distance: float = DEFAULT_MAX_DISTANCE_M) -> FloatArray:
         """(R,) m: per region, the minimum signed distance between any robot link's collision
@@ -432,10 +433,11 @@ class PyBulletWorld:
         ``query_distance`` (>= max_distance; ``closest_link_rows``). Returns the smallest
         distance found, ``query_distance`` if none: every link is at least that far. No
         argument checks (callers check once)."""
-        centre = self._placed[region]
-        if centre is None:  # never moved through this class: ask PyBullet where it is
+        bits = self._placed[region]
+        if bits is None:  # forgotten: ask PyBullet where the sphere is
             pos = pb.getBasePositionAndOrientation(self._spheres[region], physicsClientId=self._cid)
-            centre = self._placed[region] = list(pos[0])
+            bits = self._placed[region] = _CENTRE.pack(*pos[0])
+        centre = list(_CENTRE.unpack(bits))
         nearest, d, n = self.closest_link_rows(region, centre, max_distance, query_distance)
         out[:] = np.frombuffer(d)
         normals[:] = np.frombuffer(n).reshape(-1, 3)
@@ -450,13 +452,14 @@ class PyBulletWorld:
         two rows as float64 bytes in ``link_names`` order, from one PyBullet query out to
         ``query_distance`` (>= max_distance), or the rows of the same query at the robot's
         current state (module doc). Per link the first nearest point counts. No argument
-        checks (callers check once): the world keeps ``centre``, do not change it."""
-        key = (region, max_distance, query_distance, _CENTRE.pack(*centre))
+        checks (callers check once)."""
+        bits = _CENTRE.pack(*centre)
+        key = (region, max_distance, query_distance, bits)
         memo = self._memo
         hit = memo.get(key)
         if hit is not None:
             return hit
-        self._place(region, centre)
+        self._place(region, centre, bits)
         # each point: linkIndexA is field 3 (-1 = base), contactNormalOnB field 7 (from the
         # sphere toward the robot), contactDistance field 8
         points = pb.getClosestPoints(
