@@ -202,6 +202,14 @@ def test_logged_rows_with_remembered_queries_are_those_of_fresh_ones(
     assert normals[0].tobytes() == normals[1].tobytes()
     assert counts[0] == counts[1]
     assert (rows[0].min(axis=2) < 0.5).any() and counts[0][1] > 0  # near, far and skipped
+    # and they are the world's plain query of every link at every 10th step
+    for k in range(0, T, 10):
+        world.set_configuration(q[k])
+        world.move_human(centres[k])
+        np.testing.assert_array_equal(rows[0][k], world.link_distances(0.5))
+        np.testing.assert_array_equal(normals[0][k], world.last_normals)
+    # a (unit) normal exactly where a link is within 0.5 m
+    np.testing.assert_array_equal(np.abs(normals[0]).sum(axis=3) > 0.5, rows[0] < 0.5)
 
 
 def test_the_hook_checks_its_arrays_and_joint_positions(world: PyBulletWorld) -> None:

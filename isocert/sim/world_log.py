@@ -19,6 +19,12 @@ While that lower bound exceeds ``max_distance + BROAD_PHASE_MARGIN_M`` no link c
 give. The margin covers GJK's rounding. A contact (d <= 0) is never skipped: it would need a
 lower bound above 0.5 m. Without a bound (a prismatic joint; locked joints in the dynamic
 simulation, whose position motors let them sag) every step is queried.
+
+Per step the hook resets the robot only to a configuration the world does not hold, moves
+only the spheres it queries, and takes each region's rows from
+``PyBulletWorld.closest_link_rows``, which answers a query it already made at the robot's
+current state (the same sphere centre, bit for bit) from the rows it kept: on the paper
+cell, SSM holds the robot still while the periodic arm passes the same centres again.
 """
 
 from __future__ import annotations
