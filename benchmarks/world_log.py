@@ -5,9 +5,10 @@
    positions; the q do not depend on the hook), plus two synthetic UR5 scenes: ``near`` (the
    person within 0.5 m of the arm, as in the paper cell: the broad phase can skip nothing)
    and ``crossing`` (the person comes from 1.5 m, crosses the arm and leaves).
-2. Replays them in fresh processes, alternating the old code (``--old DIR``, else
-   ``git archive <--old-ref>`` of this repository: its ``isocert`` on ``PYTHONPATH``) and
-   this worktree's, ``--rounds`` times each, every call of the hook timed (wall and CPU).
+2. Replays them in two processes, one with the old code (``--old DIR``, else ``git archive
+   <--old-ref>`` of this repository: its ``isocert`` on ``PYTHONPATH``), one with this
+   worktree's: run by run, the side going first alternating, ``--rounds`` times, each run
+   in a fresh world, every call of the hook timed (wall and CPU) under ``gc.freeze``.
 3. Prints JSON: per recorded run and in total, the median us per step of each side over
    the rounds (``*_cpu_us``: process CPU time), ``old_over_new``, the hook's region
    queries made and skipped, whether the two sides logged the same bits (SHA-256 of
@@ -102,46 +103,51 @@ def record(path: Path) -> None:
     np.savez(path, **arrays)  # type: ignore[arg-type]
 
 
-def replay(path: Path) -> dict[str, Any]:
-    """Every recorded run through a fresh ``world_logger`` of the imported isocert: us per
-    step (wall, CPU), queries, skipped, and the SHA-256 of the distance and normal rows."""
+def serve(path: Path) -> None:
+    """Replay the recorded runs of ``path`` named on stdin, one per line, through a fresh
+    ``world_logger`` of the imported isocert; per run a JSON line on stdout: us per step
+    (wall, CPU), queries, skipped, the SHA-256 of the distance and normal rows, and the
+    floor's seconds (``_floor``)."""
     from isocert.model.build import load_cell
+
+    data = dict(np.load(path))
+    cell = load_cell(CELL)
+    print(json.dumps(sorted({key.rsplit(".", 1)[0] for key in data})), flush=True)
+    for line in sys.stdin:
+        print(json.dumps(_replay(data, cell, line.strip()), allow_nan=False), flush=True)
+
+
+def _replay(data: dict[str, np.ndarray], cell: Any, name: str) -> dict[str, Any]:
     from isocert.model.robot import RobotModel
     from isocert.sim.world import PyBulletWorld
     from isocert.sim.world_log import world_logger
 
-    data = np.load(path)
-    names = sorted({key.rsplit(".", 1)[0] for key in data.files})
-    cell = load_cell(CELL)
-    out: dict[str, Any] = {}
-    for name in names:
-        if name.startswith("scene_"):
-            robot = RobotModel.from_urdf(REPO / "cells" / "robots" / "ur5.urdf")
-            world = PyBulletWorld(robot, [0.05], dt=0.002, gravity=False)
-        else:  # the paper cell's kinematic mode: a world without gravity
-            world = PyBulletWorld.from_cell(cell, gravity=False)
-        with world:
-            ks, qs = data[f"{name}.k"].tolist(), list(data[f"{name}.q"])
-            positions = data[f"{name}.positions"]
-            normals = np.zeros((positions.shape[0], world.n_regions, len(world.link_names), 3))
-            on_step, series = world_logger(
-                world, positions, max_distance=float(data[f"{name}.max_distance"]),
-                normals=normals, broad_phase=bool(data[f"{name}.broad"]),
-            )  # fmt: skip
-            gc.collect()
-            gc.freeze()  # as a simulate worker does (jobs/simulate_pool.py)
-            c0, t0 = time.process_time(), time.perf_counter()
-            for k, q in zip(ks, qs, strict=True):
-                on_step(k, q)
-            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-            gc.unfreeze()
-            digest = hashlib.sha256(series.tobytes() + normals.tobytes()).hexdigest()
-            out[name] = {
-                "steps": len(ks), "wall_s": wall, "cpu_s": cpu, "sha256": digest,
-                "queries": on_step.queries, "skipped": on_step.skipped,  # type: ignore[attr-defined]
-                "floor_s": _floor(world, data[f"{name}.q"], positions[ks]),
-            }  # fmt: skip
-    return out
+    if name.startswith("scene_"):
+        robot = RobotModel.from_urdf(REPO / "cells" / "robots" / "ur5.urdf")
+        world = PyBulletWorld(robot, [0.05], dt=0.002, gravity=False)
+    else:  # the paper cell's kinematic mode: a world without gravity
+        world = PyBulletWorld.from_cell(cell, gravity=False)
+    with world:
+        ks, qs = data[f"{name}.k"].tolist(), list(data[f"{name}.q"])
+        positions = data[f"{name}.positions"]
+        normals = np.zeros((positions.shape[0], world.n_regions, len(world.link_names), 3))
+        on_step, series = world_logger(
+            world, positions, max_distance=float(data[f"{name}.max_distance"]),
+            normals=normals, broad_phase=bool(data[f"{name}.broad"]),
+        )  # fmt: skip
+        gc.collect()
+        gc.freeze()  # as a simulate worker does (jobs/simulate_pool.py)
+        c0, t0 = time.process_time(), time.perf_counter()
+        for k, q in zip(ks, qs, strict=True):
+            on_step(k, q)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        gc.unfreeze()
+        digest = hashlib.sha256(series.tobytes() + normals.tobytes()).hexdigest()
+        return {
+            "steps": len(ks), "wall_s": wall, "cpu_s": cpu, "sha256": digest,
+            "queries": on_step.queries, "skipped": on_step.skipped,  # type: ignore[attr-defined]
+            "floor_s": _floor(world, data[f"{name}.q"], positions[ks]),
+        }  # fmt: skip
 
 
 def _floor(world: Any, q: np.ndarray, centres: np.ndarray) -> float:
@@ -183,15 +189,36 @@ def _old_tree(ref: str, into: Path) -> Path:
     return into
 
 
-def _replay_in(tree: Path, path: Path) -> dict[str, Any]:
-    env = dict(os.environ, PYTHONPATH=str(tree))
-    env.pop("PYTHONDONTWRITEBYTECODE", None)
-    done = subprocess.run(
-        [sys.executable, __file__, "--replay", str(path)],
-        check=True, capture_output=True, text=True, env=env, cwd=tempfile.gettempdir(),
-    )  # fmt: skip
-    result: dict[str, Any] = json.loads(done.stdout)
-    return result
+class _Server:
+    """A replaying process (``serve``) with ``tree``'s isocert on its path."""
+
+    def __init__(self, tree: Path, path: Path) -> None:
+        env = dict(os.environ, PYTHONPATH=str(tree))
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        self.proc = subprocess.Popen(
+            [sys.executable, __file__, "--serve", str(path)], stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, text=True, env=env, cwd=tempfile.gettempdir(),
+        )  # fmt: skip
+        self.names: list[str] = json.loads(self._line())
+
+    def _line(self) -> str:
+        assert self.proc.stdout is not None
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"the replaying process ended (exit {self.proc.wait()})")
+        return line
+
+    def replay(self, name: str) -> dict[str, Any]:
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(name + "\n")
+        self.proc.stdin.flush()
+        result: dict[str, Any] = json.loads(self._line())
+        return result
+
+    def close(self) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.close()
+        self.proc.wait()
 
 
 def _summary(old: list[dict[str, Any]], new: list[dict[str, Any]]) -> dict[str, Any]:
@@ -236,21 +263,27 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--old", type=Path, default=None, help="a tree holding the old isocert")
     parser.add_argument("--old-ref", default="main", help="git ref of the old code (no --old)")
-    parser.add_argument("--replay", type=Path, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--serve", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.replay is not None:
-        print(json.dumps(replay(args.replay), allow_nan=False))
+    if args.serve is not None:
+        serve(args.serve)
         return
     with tempfile.TemporaryDirectory() as tmp:
         steps = Path(tmp) / "steps.npz"
         record(steps)
         old_tree = args.old or _old_tree(args.old_ref, Path(tmp) / "old")
-        old: list[dict[str, Any]] = []
-        new: list[dict[str, Any]] = []
-        for i in range(args.rounds):  # alternated, the first side changing every round
-            sides = [(old_tree, old), (REPO, new)]
-            for tree, rounds in sides if i % 2 == 0 else sides[::-1]:
-                rounds.append(_replay_in(tree, steps))
+        servers = _Server(old_tree, steps), _Server(REPO, steps)
+        old: list[dict[str, Any]] = [{} for _ in range(args.rounds)]
+        new: list[dict[str, Any]] = [{} for _ in range(args.rounds)]
+        try:
+            for i in range(args.rounds):  # run by run, the side going first alternating
+                for j, name in enumerate(servers[1].names):
+                    sides = [(servers[0], old), (servers[1], new)]
+                    for server, rounds in sides if (i + j) % 2 == 0 else sides[::-1]:
+                        rounds[i][name] = server.replay(name)
+        finally:
+            for server in servers:
+                server.close()
     result = {
         "benchmark": "world_log",
         "cell": "cells/ur5_paper.yaml --gamma 1 15 (PyBullet, kinematic mode)",
