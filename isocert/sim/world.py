@@ -23,15 +23,14 @@ the URDF shapes (Bullet's default 1 mm margin would make every distance 1 mm sho
 Every PyBullet call names its ``physicsClientId``: worlds are independent and may coexist.
 A world is not thread-safe. Units: SI (m, s, rad, N m; m and N for prismatic joints).
 
-Repeated queries. A world remembers the rows of its distance queries (``closest_link_rows``)
-until its robot next changes (any reset or simulation step through its methods: their
-PyBullet calls are the only ones that move the robot). A query of the same region, sphere
-centre (the same bits) and distances while the robot has not changed returns the rows it
-returned before, without asking PyBullet again: PyBullet's answer depends only on the
-transforms of the robot's links and of the sphere (each query runs a fresh collision
-algorithm), and those are the same. A sphere is not reset to the position it already has.
-Code that moves the robot or a sphere with PyBullet directly (not through this class) must
-call ``forget`` afterwards.
+Repeated queries. A world keeps the rows of its distance queries (``closest_link_rows``)
+until its robot next changes (a reset or simulation step through its methods, the only
+PyBullet calls that move it). The same query (region, distances, sphere centre: the same
+bits) while the robot has not changed returns the kept rows without asking PyBullet again:
+PyBullet's answer depends only on the transforms of the robot's links and of the sphere
+(each query runs a fresh collision algorithm), and those are the same. A sphere is not reset
+to the centre it has. Code that moves the robot or a sphere through PyBullet directly must
+call ``forget`` afterwards. ``DynamicPlant`` and ``make_plant``: ``world_plant``.
 """
 
 from __future__ import annotations
@@ -41,7 +40,6 @@ import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,13 +47,15 @@ from numpy.typing import ArrayLike, NDArray
 from isocert.errors import ModelError
 from isocert.model.build import Cell
 from isocert.model.robot import RobotModel
-from isocert.sim.loop import KinematicPlant, Plant
 from isocert.sim.pybullet_quiet import pb
+from isocert.sim.world_plant import _MODES as _MODES  # re-exported
+from isocert.sim.world_plant import SATURATION_FRACTION, DynamicPlant, Mode, make_plant
 
 __all__ = [
     "DEFAULT_MAX_DISTANCE_M",
     "DEFAULT_MOTOR_FORCE",
     "GRAVITY_M_S2",
+    "SATURATION_FRACTION",
     "DynamicPlant",
     "JointState",
     "Mode",
@@ -64,7 +64,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-Mode = Literal["kinematic", "dynamic"]
 
 #: Distances beyond this are not resolved: ``distances`` reports this value instead [m].
 DEFAULT_MAX_DISTANCE_M = 0.5
@@ -77,9 +76,6 @@ GRAVITY_M_S2 = (0.0, 0.0, -9.81)
 #: a joint drift of ~0.1 rad/s per second; at 1e-12 the error is ~3e-6 rad/s, at the same cost.
 SOLVER_RESIDUAL = 1e-12
 SOLVER_ITERATIONS = 500
-#: A motor whose torque reaches this fraction of its limit counts as saturated.
-SATURATION_FRACTION = 0.999
-_MODES: tuple[Mode, ...] = ("kinematic", "dynamic")
 #: Rows ``closest_link_rows`` keeps for one state of the robot (then it queries every time).
 MEMO_LIMIT = 1 << 14
 _IDENTITY = (0.0, 0.0, 0.0, 1.0)
@@ -502,48 +498,3 @@ class PyBulletWorld:
         after = self.state()
         self._held_q = after.q.tolist()
         return after
-
-
-class DynamicPlant:
-    """``loop.Plant`` through PyBullet's velocity motors: target qdot + qddot dt, one step.
-
-    The world is reset to the (q, qdot) it is given whenever they differ from its own state
-    (the first step, or a caller that integrates elsewhere). Per call it records whether a
-    motor hit its force limit and the tracking error max |qdot_next - target| (rad/s).
-
-    Raises (from ``step``): ModelError if the simulation returns a non-finite state.
-    """
-
-    def __init__(self, world: PyBulletWorld) -> None:
-        self.world = world
-        self.saturated: list[bool] = []
-        self.tracking_error: list[float] = []
-
-    def step(
-        self, q: FloatArray, qdot: FloatArray, qddot: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        world = self.world
-        now = world.state()
-        if not (np.array_equal(now.q, q) and np.array_equal(now.qdot, qdot)):
-            world.set_configuration(q, qdot)
-        target = np.asarray(qdot, dtype=np.float64) + np.asarray(qddot, dtype=np.float64) * world.dt
-        after = world.drive(target)
-        if not (np.all(np.isfinite(after.q)) and np.all(np.isfinite(after.qdot))):
-            raise ModelError(
-                f"the PyBullet step from q = {np.round(q, 6).tolist()} rad with target "
-                f"velocity {np.round(target, 6).tolist()} rad/s gave a non-finite state; "
-                f"check the URDF inertias and the time step dt = {world.dt} s"
-            )
-        limit = SATURATION_FRACTION * world.motor_force
-        self.saturated.append(bool(np.any(np.abs(after.torque) >= limit)))
-        self.tracking_error.append(float(np.max(np.abs(after.qdot - target))))
-        return np.array(after.q), np.array(after.qdot)
-
-
-def make_plant(world: PyBulletWorld, mode: str) -> Plant:
-    """The plant of ``sim.mode``: ``kinematic`` (ideal integration) or ``dynamic``."""
-    if mode == "kinematic":
-        return KinematicPlant(world.dt)
-    if mode == "dynamic":
-        return DynamicPlant(world)
-    raise ModelError(f"sim.mode must be one of {list(_MODES)}, got {mode!r}")
